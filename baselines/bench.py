@@ -196,6 +196,59 @@ def bench_sim(repeats: int) -> list[Row]:
     return rows
 
 
+BATCH_FIELDS = 64
+"""Fields of the batched benches (``--fields``)."""
+
+
+def _raw_batch_rate(datas: list, model, seconds: float) -> float:
+    """Simulated seconds per wall second of bare ``mj_step`` on every field's ``MjData``
+    (each field ``seconds`` of physics, one C call per field), summed over the fields."""
+    import mujoco
+
+    steps = max(100, int(seconds / model.opt.timestep))
+    for d in datas:
+        mujoco.mj_step(model, d, 50)
+    t0 = time.perf_counter()
+    for d in datas:
+        mujoco.mj_step(model, d, steps)
+    return len(datas) * steps * model.opt.timestep / (time.perf_counter() - t0)
+
+
+def bench_batch(repeats: int, fields: int = BATCH_FIELDS) -> list[Row]:
+    """The batched envs (one BatchCore for all fields) against raw ``mj_step`` of the same
+    fields, totals over the fields; env and raw runs alternate within each repeat."""
+    import mujoco
+
+    from envs.vector import DynamicKickVectorEnv
+    from firmware_model.config import FRAME_RATE_HZ
+
+    frame_dt = 1.0 / FRAME_RATE_HZ
+    rng = np.random.default_rng(0)
+    env = DynamicKickVectorEnv(fields)
+    env.reset(seed=0)
+    acts = rng.uniform(-1, 1, (256, fields, 6)).astype(np.float32)
+    frames = max(30, 7680 // fields)
+    model = env.core.fields[0].model
+    datas = [mujoco.MjData(model) for _ in range(fields)]
+    for d in datas:
+        mujoco.mj_forward(model, d)
+    sim, raw = 0.0, 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for f in range(frames):
+            env.step(acts[f & 255])
+        sim = max(sim, fields * frames * frame_dt / (time.perf_counter() - t0))
+        raw = max(raw, _raw_batch_rate(datas, model, frames * frame_dt))
+    note = f"{fields} fields of RoboDragons/DynamicKick-v0, random actions, full loop"
+    rows: list[Row] = [
+        ("sim_1_batch", sim, "x", f"simulated s per wall s, total; {note}"),
+        ("raw_1_batch", raw, "x", "bare mj_step of the same model, as many fields, total"),
+        ("steps_per_s_1_batch", sim * FRAME_RATE_HZ, "1/s", "env steps (field frames), total"),
+        ("overhead_1_batch_pct", 100 * (raw / sim - 1), "%", "env time over raw mj_step"),
+    ]
+    return rows
+
+
 def bench_skills(repeats: int) -> list[Row]:
     """Cost of one dynamic-kick plan (section 4) and of one ERRT plan around robots."""
     from classical.dynamic_kick import PlanParams, benchmark_plan
@@ -215,6 +268,7 @@ BENCHES: dict[str, Callable[[int], list[Row]]] = {
     "firmware": bench_firmware,
     "sim": bench_sim,
     "skills": bench_skills,
+    "batch": bench_batch,
 }
 
 
@@ -224,13 +278,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--only", nargs="+", choices=sorted(BENCHES), default=None, help="run only these"
     )
     parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
+    parser.add_argument(
+        "--fields", type=int, default=BATCH_FIELDS, help="fields of the batched benches"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     names = args.only or list(BENCHES)
     rows: list[Row] = []
     for name in names:
-        rows.extend(BENCHES[name](args.repeats))
+        if name == "batch":
+            rows.extend(bench_batch(args.repeats, args.fields))
+        else:
+            rows.extend(BENCHES[name](args.repeats))
     width = max(len(r[0]) for r in rows)
     print(f"{'figure':<{width}}  {'value':>14}  unit  note")
     print("-" * (width + 40))

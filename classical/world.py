@@ -152,6 +152,46 @@ class WorldArrays:
 
 
 @dataclass
+class BatchWorldArrays:
+    """:class:`WorldArrays` of ``K`` fields at once (a batched core's fields); every field
+    holds the same robots in the same rows (blue first, each team by id).
+
+    Attributes:
+        t: (K,) time of each field's estimate in s.
+        ball: (K, 6) ``x, y, z, vx, vy, vz`` per field.
+        ball_visible: (K,) bool.
+        robot_ids: (n,) int64 ids, shared by the fields.
+        robot_team: (n,) int8 team codes, shared by the fields.
+        robots: (K, n, 6) float64 columns :data:`ROBOT_COLUMNS`.
+        robot_visible: (K, n) bool; a robot never seen is a row of zeros, not visible.
+    """
+
+    t: np.ndarray
+    ball: np.ndarray
+    ball_visible: np.ndarray
+    robot_ids: np.ndarray
+    robot_team: np.ndarray
+    robots: np.ndarray
+    robot_visible: np.ndarray
+
+    @property
+    def n_fields(self) -> int:
+        return int(self.ball.shape[0])
+
+    def field(self, k: int) -> WorldArrays:
+        """Field ``k`` as a :class:`WorldArrays` (copies)."""
+        return WorldArrays(
+            t=float(self.t[k]),
+            ball=self.ball[k].copy(),
+            ball_visible=bool(self.ball_visible[k]),
+            robot_ids=self.robot_ids.copy(),
+            robot_team=self.robot_team.copy(),
+            robots=self.robots[k].copy(),
+            robot_visible=self.robot_visible[k].copy(),
+        )
+
+
+@dataclass
 class WorldState:
     """The host's picture of the field at time ``t``.
 

@@ -17,9 +17,21 @@ ENV_IDS: dict[str, str] = {
 PettingZoo's parallel env factory."""
 
 
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    "RoboDragons/DynamicKick-v0": "envs.vector:DynamicKickVectorEnv",
+}
+"""Env id -> batched ``VectorEnv`` (one :class:`~envs.batch.BatchCore` for all fields):
+``gymnasium.make_vec(id, num_envs=K, vectorization_mode="vector_entry_point")``."""
+
+
 for _id, _entry in ENV_IDS.items():
     if _id.startswith("RoboDragons/") and _id not in gym.registry:
-        gym.register(id=_id, entry_point=_entry, disable_env_checker=False)
+        gym.register(
+            id=_id,
+            entry_point=_entry,
+            vector_entry_point=VECTOR_ENTRY_POINTS.get(_id),
+            disable_env_checker=False,
+        )
 
 
 def make(env_id: str, **kwargs):

@@ -253,6 +253,8 @@ def load() -> ctypes.CDLL:
     lib.sim_header_version.argtypes = []
     lib.sim_frame.restype = _i32
     lib.sim_frame.argtypes = [_ptr, _i32]
+    lib.sim_frame_batch.restype = None
+    lib.sim_frame_batch.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr]
     sizes = tuple(getattr(lib, f"sim_{name}_size")() for name in names)
     expected = tuple(
         ctypes.sizeof(s)

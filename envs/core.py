@@ -203,9 +203,14 @@ class SimCore:
             :class:`~envs._frame_native.FrameBuildError` when it cannot be built),
             ``"python"`` (the reference loop) or ``"auto"`` (C when it builds, else Python
             with a :class:`RuntimeWarning`). Both give the same trajectories.
+        world: a compiled :class:`~envs.world.World` of this config to share (its
+            ``MjModel`` is read-only while stepping; this core gets its own ``MjData``).
+            Built here when ``None``.
     """
 
-    def __init__(self, config: SimConfig | None = None, backend: str = "auto") -> None:
+    def __init__(
+        self, config: SimConfig | None = None, backend: str = "auto", world: World | None = None
+    ) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.config = cfg = SimConfig() if config is None else config
@@ -223,13 +228,16 @@ class SimCore:
                     stacklevel=2,
                 )
         self.backend = "python" if self._lib is None else "c"
-        self._build(cfg)
+        self._build(cfg, world)
 
     # ------------------------------------------------------------------ construction
 
-    def _build(self, cfg: SimConfig) -> None:
-        """(Re)build the MuJoCo world and firmware for ``cfg`` (randomised figures)."""
-        self.world = World(cfg.n_blue, cfg.n_yellow, cfg.robot, cfg.field, cfg.ball, cfg.physics)
+    def _build(self, cfg: SimConfig, world: World | None = None) -> None:
+        """(Re)build the MuJoCo world (unless ``world`` is given) and the firmware for
+        ``cfg`` (randomised figures)."""
+        if world is None:
+            world = World(cfg.n_blue, cfg.n_yellow, cfg.robot, cfg.field, cfg.ball, cfg.physics)
+        self.world = world
         self.model = self.world.model
         self.data = mujoco.MjData(self.model)
         self.world.reset(self.data)
@@ -358,26 +366,42 @@ class SimCore:
         self._sequence = [0, 0]
         # per team: the frames sent and not yet received, bytes -> the commands encoded
         self._sent: list[dict[bytes, list[RobotCommand]]] = [{}, {}]
-        poses = np.asarray(robot_poses, dtype=np.float64).reshape(self.n_robots, 3)
-        if not np.all(np.isfinite(poses)):
-            raise ValueError("robot_poses must be finite")
-        self.world.reset(self.data)
-        self._qpos_robots[:] = poses
-        self._qvel_robots[:] = 0.0 if robot_vels is None else robot_vels
-        bp = list(ball_pos) + [self.config.ball.radius_m] * (3 - len(ball_pos))
-        bv = list(ball_vel) + [0.0] * (3 - len(ball_vel))
-        self.world.set_ball(self.data, bp, bv)
-        mujoco.mj_forward(self.model, self.data)
-        self.firmware.reset()
-        self.ball.reset(self.data)
-        self.t = 0.0
-        self.frame = 0
+        self._reset_physics(robot_poses, ball_pos, ball_vel, robot_vels)
         still = [RobotCommand(robot_id=int(i), speed=0, direction=0) for i in self.robot_ids]
         self._observe()
         for _ in range(self.config.warmup_frames):
             self._step_frame(still)
         self.frame = 0
         return self.world_state()
+
+    def _reset_physics(
+        self,
+        robot_poses: np.ndarray,
+        ball_pos: Sequence[float],
+        ball_vel: Sequence[float],
+        robot_vels: np.ndarray | None,
+    ) -> None:
+        """The physics part of :meth:`reset`: world, firmware and ball model at the start
+        state, ``t`` and ``frame`` at 0 (no randomness is drawn)."""
+        poses = np.asarray(robot_poses, dtype=np.float64).reshape(self.n_robots, 3)
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("robot_poses must be finite")
+        bp = [float(v) for v in ball_pos] + [self.config.ball.radius_m] * (3 - len(ball_pos))
+        bv = [float(v) for v in ball_vel] + [0.0] * (3 - len(ball_vel))
+        if len(bp) != 3 or len(bv) != 3 or not all(map(math.isfinite, bp + bv)):
+            raise ValueError(f"ball_pos and ball_vel must be 2 or 3 finite values, got {bp}, {bv}")
+        vels = 0.0 if robot_vels is None else np.asarray(robot_vels, dtype=np.float64)
+        if not np.all(np.isfinite(vels)):
+            raise ValueError("robot_vels must be finite")
+        self.world.reset(self.data)
+        self._qpos_robots[:] = poses
+        self._qvel_robots[:] = vels
+        self.world.set_ball(self.data, bp, bv)
+        mujoco.mj_forward(self.model, self.data)
+        self.firmware.reset()
+        self.ball.reset(self.data)
+        self.t = 0.0
+        self.frame = 0
 
     # ------------------------------------------------------------------ stepping
 

@@ -32,6 +32,7 @@ from gymnasium import spaces
 
 from envs.common import Controller, Prior, reset_prior, resolve_prior, sample_range, stand_still
 from envs.core import SimConfig, SimCore
+from envs.field_config import FieldConfig
 from firmware_model.config import FRAME_RATE_HZ
 from host.action import ACTION_SIZE, ActionConfig
 from host.observation import ObservationSpec, build_observations
@@ -170,6 +171,43 @@ class _SkillEnv(gym.Env):
         self._camera = None
 
 
+def dynamic_kick_layout(
+    rng: np.random.Generator, starts: dict[str, Range], field: FieldConfig
+) -> tuple[dict[str, Any], np.ndarray]:
+    """One DynamicKick-v0 start (see :class:`DynamicKickEnv`) drawn from ``rng``.
+
+    Args:
+        rng: the episode's generator.
+        starts: the start-condition keywords (``ball_speed`` ...), values or ranges.
+        field: the field.
+
+    Returns:
+        The core's reset layout (``robot_poses``, ``ball_pos``, ``ball_vel``) and the
+        target G, (2,).
+    """
+    s = {k: sample_range(rng, v, k) for k, v in starts.items()}
+    hl, hw = field.half_length_m, field.half_width_m
+    margin = 0.5
+    for _ in range(100):
+        robot = np.array([rng.uniform(-hl + 1.0, hl - 1.0), rng.uniform(-hw + 1.0, hw - 1.0)])
+        heading = rng.uniform(-math.pi, math.pi)
+        target = robot + s["target_distance_m"] * _unit(heading)
+        if abs(target[0]) < hl - margin and abs(target[1]) < hw - margin:
+            break
+    else:  # no fit in 100 draws (a long target_distance_m): aim at the field's centre
+        heading = math.atan2(-robot[1], -robot[0])
+        target = robot + s["target_distance_m"] * _unit(heading)
+    ball = robot + s["ball_distance_m"] * _unit(heading + math.radians(s["ball_offset_deg"]))
+    ball_vel = s["ball_speed"] * _unit(heading + math.radians(s["ball_angle_deg"]))
+    yaw = heading + math.radians(s["robot_yaw_deg"])
+    layout = {
+        "robot_poses": np.array([[robot[0], robot[1], yaw]]),
+        "ball_pos": (ball[0], ball[1]),
+        "ball_vel": (ball_vel[0], ball_vel[1], 0.0),
+    }
+    return layout, target
+
+
 class DynamicKickEnv(_SkillEnv):
     """Dynamic ball kicking (paper, section 4 and Fig. 7): run after a moving ball while
     turning the front to the target G, and kick it there.
@@ -256,27 +294,8 @@ class DynamicKickEnv(_SkillEnv):
         }
 
     def _layout(self, rng: np.random.Generator) -> dict[str, Any]:
-        s = {k: sample_range(rng, v, k) for k, v in self.starts.items()}
-        hl, hw = self.field.half_length_m, self.field.half_width_m
-        margin = 0.5
-        for _ in range(100):
-            robot = np.array([rng.uniform(-hl + 1.0, hl - 1.0), rng.uniform(-hw + 1.0, hw - 1.0)])
-            heading = rng.uniform(-math.pi, math.pi)
-            target = robot + s["target_distance_m"] * _unit(heading)
-            if abs(target[0]) < hl - margin and abs(target[1]) < hw - margin:
-                break
-        else:  # no fit in 100 draws (a long target_distance_m): aim at the field's centre
-            heading = math.atan2(-robot[1], -robot[0])
-            target = robot + s["target_distance_m"] * _unit(heading)
-        ball = robot + s["ball_distance_m"] * _unit(heading + math.radians(s["ball_offset_deg"]))
-        ball_vel = s["ball_speed"] * _unit(heading + math.radians(s["ball_angle_deg"]))
-        self._target_xy = target
-        yaw = heading + math.radians(s["robot_yaw_deg"])
-        return {
-            "robot_poses": np.array([[robot[0], robot[1], yaw]]),
-            "ball_pos": (ball[0], ball[1]),
-            "ball_vel": (ball_vel[0], ball_vel[1], 0.0),
-        }
+        layout, self._target_xy = dynamic_kick_layout(rng, self.starts, self.field)
+        return layout
 
     def _target(self) -> np.ndarray:
         return self._target_xy

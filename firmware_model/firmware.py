@@ -510,6 +510,7 @@ class Firmware:
         wheel_speed: NDArray[np.float64] | None = None,
         wheel_force: NDArray[np.float64] | None = None,
         ball_sensor: NDArray[np.uint8] | None = None,
+        command: NDArray[np.int32] | None = None,
     ) -> None:
         """Share caller-owned arrays instead of the firmware's own, so nothing is copied.
 
@@ -521,6 +522,10 @@ class Firmware:
             wheel_speed: float64, C-contiguous, shape ``(n*4,)`` or ``(n, 4)``; read only.
             wheel_force: float64, C-contiguous, writeable, shape ``(n*4,)`` or ``(n, 4)``.
             ball_sensor: uint8 or bool, C-contiguous, shape ``(n,)``; read only.
+            command: int32, C-contiguous, writeable, shape ``(n, 8)``: the command buffer
+                that :meth:`stage_commands` writes and the communication module reads (rows
+                ``valid, speed, direction, dribble, rotate_cw, angular, power, mode``), so
+                that a batched caller can stage many robots' commands with one array write.
 
         Raises:
             ValueError: wrong type, dtype, shape, layout or (for ``wheel_force``) a
@@ -538,8 +543,14 @@ class Firmware:
             dtypes = (np.dtype(np.uint8), np.dtype(np.bool_))
             arr = self._check(ball_sensor, "ball_sensor", ((n,),), dtypes, False)
             new["_ball_sensor"] = arr.view(np.uint8)
+        if command is not None:
+            i32 = (np.dtype(np.int32),)
+            new["_command"] = self._check(command, "command", ((n, CMD_FIELDS),), i32, True)
         for key, value in new.items():
             setattr(self, key, value)
+        self._pack_command = functools.partial(
+            struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._command).cast("B"), 0
+        )
         self._refresh_pointers()
 
     # ---------------------------------------------------------------- reset

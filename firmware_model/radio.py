@@ -32,7 +32,7 @@ import numpy as np
 
 from firmware_model.config import RadioConfig, radio_preset
 
-__all__ = ["Delivery", "RadioChannel", "radio_preset"]
+__all__ = ["BatchRadio", "Delivery", "RadioChannel", "flip_bits", "radio_preset"]
 
 GOOD = 0
 BAD = 1
@@ -51,6 +51,15 @@ class Delivery:
     t_arrival_s: float
     t_send_s: float
     data: bytes
+
+
+def flip_bits(frame: bytes, positions: np.ndarray) -> bytes:
+    """``frame`` with the bits at ``positions`` flipped (bit ``j`` is bit ``7 - j % 8`` of
+    byte ``j // 8``, most significant first, as sent on the air)."""
+    buf = np.frombuffer(frame, dtype=np.uint8).copy()
+    positions = np.asarray(positions, dtype=np.int64)
+    np.bitwise_xor.at(buf, positions >> 3, (0x80 >> (positions & 7)).astype(np.uint8))
+    return buf.tobytes()
 
 
 def _check_config(config: RadioConfig) -> None:
@@ -163,6 +172,18 @@ class RadioChannel:
         n_bits = 8 * len(frame)
         if n_bits == 0:
             return frame, 0
+        positions = self.flip_positions(n_bits)
+        if positions is None:
+            return frame, 0
+        return flip_bits(frame, positions), int(positions.size)
+
+    def flip_positions(self, n_bits: int) -> np.ndarray | None:
+        """Advance the chain over the ``n_bits`` bits of one frame that is not lost and draw
+        which of them flip (bit ``j`` is bit ``7 - j % 8`` of byte ``j // 8``).
+
+        Returns:
+            The flipped bit positions (int64, unsorted), or None when none flips.
+        """
         states, self.state = self._runs(n_bits)
         rng = self._rng
         flips = []
@@ -177,11 +198,13 @@ class RadioChannel:
             if count:
                 flips.append(where[rng.choice(where.size, size=count, replace=False)])
         if not flips:
-            return frame, 0
-        positions = np.concatenate(flips)
-        buf = np.frombuffer(frame, dtype=np.uint8).copy()
-        np.bitwise_xor.at(buf, positions >> 3, (0x80 >> (positions & 7)).astype(np.uint8))
-        return buf.tobytes(), int(positions.size)
+            return None
+        return np.concatenate(flips)
+
+    def advance_lost(self, n_bits: int) -> None:
+        """Advance the chain over the bits of a lost frame (they were on the air too)."""
+        if self._bit_errors and n_bits:
+            _, self.state = self._runs(n_bits)
 
     def _delay_s(self) -> float:
         latency = self.config.latency_ms
@@ -213,8 +236,7 @@ class RadioChannel:
         lost = float(self._rng.random()) < self.config.loss_probability
         if lost:
             self.lost += 1
-            if self._bit_errors and frame:
-                _, self.state = self._runs(8 * len(frame))
+            self.advance_lost(8 * len(frame))
             return
         if self._bit_errors:
             frame, flipped = self._corrupt(frame)
@@ -253,3 +275,111 @@ class RadioChannel:
             out.append(pop(queue)[3])
         self.delivered += len(out)
         return out
+
+
+class BatchRadio:
+    """``n_channels`` independent channels with :class:`RadioChannel`'s model, drawn together.
+
+    The batched core (:class:`envs.batch.BatchCore`) puts one frame per channel on the air
+    per command frame; this class draws, for all of them at once, what :meth:`RadioChannel.
+    transmit` draws for one: whether the frame is lost, its bit flips (the Gilbert–Elliott
+    chain of each channel; only when the config has bit errors, channel by channel) and its
+    delay (``latency_ms`` per channel, which domain randomisation may set, plus the
+    truncated normal jitter). The frames in flight are the caller's: this class hands out
+    the outcome of each transmission.
+
+    Draw order of one :meth:`transmit`: the loss uniforms of the selected channels, then each
+    channel's chain in channel order (when bit errors are on), then the jitter normals of the
+    frames not lost (and redraws of the negative delays, until none is left).
+
+    Args:
+        config: the channel figures (latency is the default of every channel).
+        n_channels: channels (>= 1).
+        rng: the generator every draw comes from.
+
+    Attributes:
+        sent, lost, bits_flipped: (n_channels,) int64 counters as in :class:`RadioChannel`.
+        latency_ms: (n_channels,) mean latency per channel.
+    """
+
+    def __init__(self, config: RadioConfig, n_channels: int, rng: np.random.Generator) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        if int(n_channels) != n_channels or n_channels < 1:
+            raise ValueError(f"n_channels must be a positive integer, got {n_channels!r}")
+        _check_config(config)
+        self.config = config
+        self._rng = rng
+        n = self.n_channels = int(n_channels)
+        self.latency_ms = np.full(n, float(config.latency_ms))
+        self.sent = np.zeros(n, dtype=np.int64)
+        self.lost = np.zeros(n, dtype=np.int64)
+        self.bits_flipped = np.zeros(n, dtype=np.int64)
+        self._bit_errors = config.ber_good > 0.0 or config.ber_bad > 0.0
+        # the chains: one RadioChannel per channel, used for its bit-error draws only
+        self._chains = [RadioChannel(config, rng) for _ in range(n)] if self._bit_errors else []
+
+    def reset(self, channels: np.ndarray | None = None) -> None:
+        """Zero the counters and put the chains back in the good state (of ``channels``)."""
+        idx = slice(None) if channels is None else np.asarray(channels, dtype=np.intp)
+        self.sent[idx] = 0
+        self.lost[idx] = 0
+        self.bits_flipped[idx] = 0
+        for c in np.arange(self.n_channels)[idx].tolist() if self._chains else ():
+            self._chains[c].state = GOOD
+
+    def set_latency(self, channels: np.ndarray, latency_ms: np.ndarray) -> None:
+        """Per-channel mean latency (ms, finite, >= 0)."""
+        latency = np.asarray(latency_ms, dtype=np.float64)
+        if not np.all(np.isfinite(latency)) or np.any(latency < 0.0):
+            raise ValueError(f"latency_ms must be finite and >= 0, got {latency}")
+        self.latency_ms[np.asarray(channels, dtype=np.intp)] = latency
+
+    def transmit(
+        self, t_send_s: np.ndarray, n_bits: int, channels: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+        """One frame of ``n_bits`` bits on each selected channel.
+
+        Args:
+            t_send_s: (m,) send times.
+            n_bits: on-air bits per frame.
+            channels: (m,) channel indices; all channels (in order) when None.
+
+        Returns:
+            ``lost`` (m,) bool, ``t_arrival`` (m,) (inf where lost) and the flipped bit
+            positions of the corrupted frames, keyed by their index in the selection.
+        """
+        idx = slice(None) if channels is None else np.asarray(channels, dtype=np.intp)
+        t_send = np.asarray(t_send_s, dtype=np.float64)
+        m = t_send.shape[0]
+        rng = self._rng
+        cfg = self.config
+        lost = rng.random(m) < cfg.loss_probability
+        self.sent[idx] += 1
+        self.lost[idx] += lost
+        flips: dict[int, np.ndarray] = {}
+        if self._chains:
+            chosen = np.arange(self.n_channels)[idx].tolist()
+            for j, (c, is_lost) in enumerate(zip(chosen, lost.tolist(), strict=True)):
+                chain = self._chains[c]
+                if is_lost:
+                    chain.advance_lost(n_bits)
+                    continue
+                positions = chain.flip_positions(n_bits)
+                if positions is not None:
+                    flips[j] = positions
+                    self.bits_flipped[c] += positions.size
+        kept = np.flatnonzero(~lost)
+        latency = self.latency_ms[idx][kept]
+        delay = latency.copy()
+        if cfg.jitter_ms > 0.0 and kept.size:
+            delay += cfg.jitter_ms * rng.standard_normal(kept.size)
+            negative = np.flatnonzero(delay < 0.0)
+            while negative.size:  # a normal truncated at 0, as RadioChannel._delay_s
+                delay[negative] = latency[negative] + cfg.jitter_ms * rng.standard_normal(
+                    negative.size
+                )
+                negative = negative[delay[negative] < 0.0]
+        t_arrival = np.full(m, np.inf)
+        t_arrival[kept] = t_send[kept] + delay / 1000.0
+        return lost, t_arrival, flips

@@ -22,6 +22,12 @@ Out-of-range values are not an error: they follow the packet's documented clamp 
 4095 mm/s keeping the direction, angular speed to 2047 deg/s, kick power to 255, dribble to
 0..15). NaN or infinite values raise ``ValueError`` naming the agent and the entry. Kicks
 are "normal" (fire when the ball sensor sees the ball) unless ``forced_kick`` is set.
+
+A batched core stepping ``K`` fields takes :func:`actions_to_command_rows`: the same
+quantisation for all fields at once, as the firmware's command-buffer rows
+(:data:`COMMAND_ROW_FIELDS`), equal bit for bit to :func:`actions_to_commands` staged by
+:meth:`~firmware_model.firmware.Firmware.stage_commands`; :func:`command_rows_to_commands`
+and :func:`command_rows_to_actions` read rows back.
 """
 
 from __future__ import annotations
@@ -31,12 +37,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from firmware_model._native import CMD_FIELDS
 from firmware_model.config import DRIBBLE_MAX, KICK_POWER_MAX, ROBOT_ID_MAX, SPEED_MAX_MM_S
 from firmware_model.packet import (
+    DIRECTION_STEP_RAD,
     KICK_ARM,
     KICK_CHIP,
     KICK_FORCED,
     RobotCommand,
+    _quantize,
     _quantize_one,
     quantize_si,
 )
@@ -45,6 +54,19 @@ ACTION_NAMES = ("vx", "vy", "omega", "kick", "chip", "dribble")
 ACTION_SIZE = len(ACTION_NAMES)
 ACTION_LATERAL = np.array([False, True, True, False, False, False])
 """Entries whose sign flips when the field is mirrored across its long axis."""
+COMMAND_ROW_FIELDS = (
+    "valid",
+    "speed",
+    "direction",
+    "dribble",
+    "rotate_cw",
+    "angular_speed",
+    "kick_power",
+    "kick_mode",
+)
+"""Columns of a command row: the firmware's command buffer (``CMD_FIELDS``), as
+:meth:`~firmware_model.firmware.Firmware.stage_commands` writes it."""
+assert len(COMMAND_ROW_FIELDS) == CMD_FIELDS
 
 
 @dataclass(frozen=True)
@@ -192,4 +214,155 @@ def _commands(rows: list[list[float]], robot_ids: list, config: ActionConfig) ->
             dribble = 1.0
         level = round((dribble + 1.0) * 0.5 * DRIBBLE_MAX)
         out.append(_command(robot_id, speed, direction, level, cw, angular, power, mode))
+    return out
+
+
+# ------------------------------------------------------------------ batched (K fields)
+
+
+def actions_to_command_rows(
+    actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig
+) -> np.ndarray:
+    """:func:`actions_to_commands` for ``K`` fields at once, as firmware command rows.
+
+    Row ``[f, i]`` is ``[1, speed, direction, dribble, rotate_cw, angular_speed, kick_power,
+    kick_mode]`` of the command :func:`actions_to_commands` gives agent ``i`` of field
+    ``f``: what :meth:`~firmware_model.firmware.Firmware.stage_commands` writes into the
+    command buffer for it (the id is not part of a row). Bit for bit the scalar path: the
+    velocity takes :func:`~firmware_model.packet.quantize_si`'s rounding, whose NumPy
+    kernels give every element the same bits whatever the array's size.
+
+    Args:
+        actions: (K, m, 6) normalised actions (see the module table).
+        robot_ids: (m,) wire ids (0-15), shared by the fields; checked as the command's
+            constructor checks them.
+        config: action scales.
+
+    Returns:
+        (K, m, 8) int32.
+
+    Raises:
+        ValueError: wrong shapes, a robot id that is not an integer in 0..15, or a NaN or
+            infinite action entry (or one whose scaled velocity overflows); the message
+            names the field, the agent index and the entry.
+    """
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 3 or a.shape[2] != ACTION_SIZE:
+        raise ValueError(f"actions must have shape (K, m, {ACTION_SIZE}), got {a.shape}")
+    n_fields, m = a.shape[:2]
+    ids = np.asarray(robot_ids)
+    if ids.shape != (m,):
+        raise ValueError(f"robot_ids must have shape ({m},), got {ids.shape}")
+    if m and (ids.dtype.kind not in "iu" or ids.min() < 0 or ids.max() > ROBOT_ID_MAX):
+        bad = ids.tolist()
+        if ids.dtype.kind in "iu":
+            bad = [v for v in bad if not 0 <= v <= ROBOT_ID_MAX]
+        raise ValueError(f"robot_id must be an integer in 0..{ROBOT_ID_MAX}, got {bad[0]!r}")
+    finite = np.isfinite(a)
+    if not finite.all():
+        f, i = (int(v) for v in np.argwhere(~finite.all(axis=2))[0])
+        bad = [ACTION_NAMES[j] for j in np.flatnonzero(~finite[f, i])]
+        raise ValueError(
+            f"action of field {f} agent {i} has non-finite entries {bad}: {a[f, i].tolist()}"
+        )
+    vx = a[..., 0] * config.max_speed_m_s
+    vy = a[..., 1] * config.max_speed_m_s
+    omega = a[..., 2] * config.max_angular_speed_rad_s
+    scaled = np.isfinite(vx) & np.isfinite(vy) & np.isfinite(omega)
+    if not scaled.all():
+        f, i = (int(v) for v in np.argwhere(~scaled)[0])
+        bad = [
+            name
+            for name, v in (("vx", vx), ("vy", vy), ("omega", omega))
+            if not np.isfinite(v[f, i])
+        ]
+        raise ValueError(
+            f"action of field {f} agent {i} scales to non-finite {bad}: {a[f, i].tolist()}"
+        )
+    q = _quantize(vx, vy, omega)
+    rows = np.empty((n_fields, m, CMD_FIELDS), dtype=np.int32)
+    rows[..., 0] = 1
+    rows[..., 1] = q.speed
+    rows[..., 2] = q.direction
+    # dribble: round((clip(d, -1, 1) + 1) / 2 * 15), half to even
+    rows[..., 3] = np.rint((np.clip(a[..., 5], -1.0, 1.0) + 1.0) * 0.5 * DRIBBLE_MAX)
+    rows[..., 4] = q.rotate_cw
+    rows[..., 5] = q.angular_speed
+    # kick power: kick > 1 -> 255, kick <= 0 -> 0, else round(kick * 255)
+    power = np.rint(np.clip(a[..., 3], 0.0, 1.0) * KICK_POWER_MAX)
+    rows[..., 6] = power
+    forced = _KICK_FORCED if config.forced_kick else 0
+    mode = np.where(a[..., 4] > 0, _KICK_ARM | _KICK_CHIP | forced, _KICK_ARM | forced)
+    rows[..., 7] = np.where(power > 0, mode, 0)
+    return rows
+
+
+def command_rows_to_commands(rows: np.ndarray, robot_ids: np.ndarray) -> list[RobotCommand | None]:
+    """The commands of one field's command rows (the inverse of
+    :func:`actions_to_command_rows` for one field; for rare paths, not the frame's).
+
+    Args:
+        rows: (m, 8) command rows (:data:`COMMAND_ROW_FIELDS`).
+        robot_ids: (m,) wire ids.
+
+    Returns:
+        m commands, None where a row's ``valid`` column is 0 (what
+        :meth:`~firmware_model.firmware.Firmware.stage_commands` writes for None).
+
+    Raises:
+        ValueError: wrong shapes, or a field out of its range (the command's own checks).
+    """
+    r = np.asarray(rows)
+    m = len(robot_ids)
+    if r.shape != (m, CMD_FIELDS):
+        raise ValueError(f"rows must have shape ({m}, {CMD_FIELDS}), got {r.shape}")
+    return [
+        RobotCommand(robot_id, *row[1:]) if row[0] else None
+        for robot_id, row in zip(np.asarray(robot_ids).tolist(), r.tolist(), strict=True)
+    ]
+
+
+def command_to_row(cmd: RobotCommand) -> list[int]:
+    """One command as a valid command row (:data:`COMMAND_ROW_FIELDS`), the inverse of
+    :func:`command_rows_to_commands` for one robot."""
+    return [
+        1,
+        cmd.speed,
+        cmd.direction,
+        cmd.dribble,
+        int(cmd.rotate_cw),
+        cmd.angular_speed,
+        cmd.kick_power,
+        cmd.kick_mode,
+    ]
+
+
+def command_rows_to_actions(rows: np.ndarray, config: ActionConfig) -> np.ndarray:
+    """:func:`command_to_action` of every command row at once (the ``valid`` column is
+    not read: each row reads as the command its other columns hold).
+
+    Args:
+        rows: (..., 8) command rows (:data:`COMMAND_ROW_FIELDS`), in range.
+        config: action scales.
+
+    Returns:
+        (..., 6) float64, equal bit for bit to :func:`command_to_action` row by row.
+    """
+    r = np.asarray(rows)
+    if r.shape[-1:] != (CMD_FIELDS,):
+        raise ValueError(f"rows must have shape (..., {CMD_FIELDS}), got {r.shape}")
+    out = np.empty((*r.shape[:-1], ACTION_SIZE), dtype=np.float64)
+    speed = r[..., 1] / 1000.0
+    angle = r[..., 2] * DIRECTION_STEP_RAD
+    s = config.max_speed_m_s
+    out[..., 0] = speed * np.cos(angle) / s
+    out[..., 1] = speed * np.sin(angle) / s
+    omega = np.radians(r[..., 5].astype(np.float64))
+    out[..., 2] = np.where(r[..., 4] != 0, -omega, omega) / config.max_angular_speed_rad_s
+    power = r[..., 6]
+    mode = r[..., 7]
+    armed = ((mode & _KICK_ARM) != 0) & (power > 0)
+    out[..., 3] = np.where(armed, power / KICK_POWER_MAX, -1.0)
+    out[..., 4] = np.where((mode & _KICK_CHIP) != 0, 1.0, -1.0)
+    out[..., 5] = 2.0 * r[..., 3] / DRIBBLE_MAX - 1.0
     return out

@@ -34,6 +34,9 @@ Absent or invisible robots are zeros with visible = 0. Teammates and opponents a
 by their index in the world (never re-sorted by distance), so ``teammate_0`` is always the
 same robot.
 
+:func:`build_observations_batch` builds the same observations for ``K`` fields of one layout
+at once (a batched core's fields), equal to :func:`build_observations` field by field.
+
 Mirroring the field across its long axis (y -> -y, yaw -> -yaw) flips the sign of exactly
 the entries :attr:`ObservationSpec.lateral` marks; a test checks this.
 """
@@ -47,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from host.action import ACTION_LATERAL, ACTION_SIZE
-from host.world import BLUE, WorldArrays
+from host.world import BLUE, BatchWorldArrays, WorldArrays
 
 POS_SCALE_M = 4.5
 VEL_SCALE_M_S = 4.0
@@ -319,3 +322,179 @@ def build_observations(
     if out is None:
         return np.array(fixed, dtype=np.float32).reshape(k, _N_FIXED)
     return out.astype(np.float32)
+
+
+# ------------------------------------------------------------------ batched (K fields)
+
+# Columns of the fixed blocks that take the six rotated vectors of _fixed_batch, in the order
+# self velocity, ball position, ball velocity, target, opponent goal, own goal.
+_ROT_X = [4, 7, 10, 14, 17, 19]
+_ROT_Y = [5, 8, 11, 15, 18, 20]
+_ROT_SCALE = np.array(
+    (VEL_SCALE_M_S, POS_SCALE_M, VEL_SCALE_M_S, POS_SCALE_M, POS_SCALE_M, POS_SCALE_M)
+)
+_DIST = [9, 16]  # distances to the ball and to the target
+_DIST_OF = [1, 3]  # ... of these rotated vectors
+
+
+@dataclass(frozen=True)
+class _BatchIndex:
+    """What :func:`build_observations_batch` needs of one (team column, agents, spec)."""
+
+    agents: np.ndarray  # (k,) world rows of the observers
+    sign: np.ndarray  # (k,) +1 blue, -1 yellow
+    slots: np.ndarray  # (k, n_other) world rows of the slots; 0 for an empty slot
+    empty: np.ndarray | None  # (k, n_other * 7) bool, entries of empty slots; None if none
+
+
+@functools.lru_cache(maxsize=256)
+def _batch_index(codes: tuple, agents: tuple, n_team: int, n_opp: int) -> _BatchIndex:
+    """Checks of :func:`build_observations` on the team layout and its slot rows (the
+    errors it raises are not cached)."""
+    rows, n = list(agents), len(codes)
+    if n_team + n_opp:
+        _, index = _slot_index(list(codes), rows, n_team, n_opp)
+        empty = np.repeat(index == n, OTHER_SIZE, axis=1)
+        slots = np.where(index == n, 0, index)
+    else:
+        for row in rows:
+            if codes.count(codes[row]) != 1:
+                raise ValueError(
+                    f"observation spec has 0 teammate slots but robot row {row} has teammates"
+                )
+        slots = np.zeros((len(rows), 0), dtype=np.int64)
+        empty = np.zeros((len(rows), 0), dtype=bool)
+    sign = np.array([1.0 if codes[row] == BLUE else -1.0 for row in rows])
+    for a in (slots, empty, sign):
+        a.setflags(write=False)
+    return _BatchIndex(np.array(rows, dtype=np.int64), sign, slots, empty if empty.any() else None)
+
+
+def _fixed_batch(
+    world: BatchWorldArrays,
+    me: np.ndarray,
+    sign: np.ndarray,
+    spec: ObservationSpec,
+    targets: np.ndarray | None,
+    out: np.ndarray,
+) -> None:
+    """The fixed blocks of :func:`_fixed_blocks` for every field and agent into ``out[...,
+    :21]``, with the same float64 operations in the same order, entry by entry."""
+    hl = spec.half_length_m
+    x, y, yaw = me[..., 0], me[..., 1], me[..., 2]
+    c = np.cos(yaw)
+    s = np.sin(yaw)
+    ball = world.ball[:, None, :]  # (K, 1, 6)
+    goal = sign * hl  # (k,)
+    dx = np.empty((*x.shape, 6))
+    dy = np.empty((*x.shape, 6))
+    dx[..., 0] = me[..., 3]
+    dy[..., 0] = me[..., 4]
+    dx[..., 1] = ball[..., 0] - x
+    dy[..., 1] = ball[..., 1] - y
+    dx[..., 2] = ball[..., 3]
+    dy[..., 2] = ball[..., 4]
+    if targets is None:
+        dx[..., 3] = goal - x
+        dy[..., 3] = 0.0 - y
+    else:
+        dx[..., 3] = targets[..., 0] - x
+        dy[..., 3] = targets[..., 1] - y
+    dx[..., 4] = goal - x
+    dy[..., 4] = -y
+    dx[..., 5] = -sign * hl - x
+    dy[..., 5] = dy[..., 4]
+    c6 = c[..., None]
+    s6 = s[..., None]
+    rx = c6 * dx + s6 * dy
+    ry = -s6 * dx + c6 * dy
+    out[..., 0] = sign * x / hl
+    out[..., 1] = sign * y / spec.half_width_m
+    out[..., 2] = sign * c
+    out[..., 3] = sign * s
+    out[..., _ROT_X] = rx / _ROT_SCALE
+    out[..., _ROT_Y] = ry / _ROT_SCALE
+    out[..., 6] = me[..., 5] / OMEGA_SCALE_RAD_S
+    out[..., _DIST] = np.hypot(rx[..., _DIST_OF], ry[..., _DIST_OF]) / POS_SCALE_M
+    out[..., 12] = ball[..., 2] / HEIGHT_SCALE_M
+    out[..., 13] = world.ball_visible[:, None]
+
+
+def build_observations_batch(
+    world: BatchWorldArrays,
+    agents: np.ndarray,
+    spec: ObservationSpec,
+    targets: np.ndarray | None = None,
+    priors: np.ndarray | None = None,
+) -> np.ndarray:
+    """:func:`build_observations` of the same agents in each of ``K`` fields at once.
+
+    ``out[f]`` equals ``build_observations(world.field(f), agents, spec, targets[f],
+    priors[f])`` bit for bit: the same float64 operations entry by entry, cast to float32
+    once. The index arrays of the teammate and opponent slots are cached per (team column,
+    agents, slot counts).
+
+    Args:
+        world: the fields' worlds (arrays form); robots blue first, the same in every field.
+        agents: (k,) row indices into ``world.robots[f]`` of the observing robots.
+        spec: the layout, as for :func:`build_observations`.
+        targets: (K, k, 2) field-frame target points (defaults to the attacked goal's centre).
+        priors: (K, k, 6) prior commands as normalised actions; required iff ``spec.prior``.
+
+    Returns:
+        (K, k, spec.size) float32.
+
+    Raises:
+        IndexError: an agent row out of range.
+        ValueError: as :func:`build_observations` (team sizes, prior block).
+    """
+    robots = world.robots
+    n_fields, n = robots.shape[:2]
+    agents = np.asarray(agents, dtype=np.int64)
+    k = agents.shape[0]
+    rows = agents.tolist()
+    for row in rows:
+        if not -n <= row < n:
+            robots[:, agents]  # raises NumPy's IndexError for the row out of range
+    index = _batch_index(tuple(world.robot_team.tolist()), tuple(rows), spec.n_team, spec.n_opp)
+    if spec.prior:
+        if priors is None:
+            raise ValueError("this observation spec has a prior block: pass priors")
+        priors = np.asarray(priors, dtype=np.float64).reshape(n_fields, k, ACTION_SIZE)
+    elif priors is not None:
+        raise ValueError("priors given but the observation spec has no prior block")
+    if targets is not None:
+        targets = np.asarray(targets, dtype=np.float64).reshape(n_fields, k, 2)
+    me = robots[:, index.agents]  # (K, k, 6)
+    out = np.empty((n_fields, k, spec.size), dtype=np.float32)
+    fixed = np.empty((n_fields, k, _N_FIXED))
+    _fixed_batch(world, me, index.sign, spec, targets, fixed)
+    out[..., :_N_FIXED] = fixed
+    col = _N_FIXED
+    n_other = spec.n_team + spec.n_opp
+    if n_other:
+        other = robots[:, index.slots]  # (K, k, n_other, 6)
+        yaw = me[..., 2]
+        cc = np.cos(yaw)[..., None, None]
+        ss = np.sin(yaw)[..., None, None]
+        d = other[..., _REL_COLUMNS] - me[:, :, None, _REL_COLUMNS]  # dx, dvx, dy, dvy
+        p, q = d[..., :2], d[..., 2:]
+        rel = np.empty((n_fields, k, n_other, OTHER_SIZE))
+        rel[..., 0:4:2] = (cc * p + ss * q) / _REL_SCALE
+        rel[..., 1:4:2] = (-ss * p + cc * q) / _REL_SCALE
+        dyaw = other[..., 2] - yaw[..., None]
+        rel[..., 4] = np.cos(dyaw)
+        rel[..., 5] = np.sin(dyaw)
+        rel[..., 6] = 1.0
+        rel *= world.robot_visible[:, index.slots, None].astype(np.float64)  # invisible: 0
+        width = n_other * OTHER_SIZE
+        block = rel.reshape(n_fields, k, width)
+        if index.empty is not None:
+            block[:, index.empty] = 0.0  # as the zero row of build_observations
+        out[..., col : col + width] = block
+        col += width
+    if spec.prior:
+        out[..., col : col + ACTION_SIZE] = priors
+        col += ACTION_SIZE
+    assert col == spec.size
+    return out

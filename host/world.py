@@ -12,6 +12,7 @@ from classical.world import (
     TEAMS,
     YELLOW,
     BallState,
+    BatchWorldArrays,
     Detection,
     RobotState,
     Team,
@@ -24,6 +25,7 @@ from classical.world import (
 __all__ = [
     "BALL_COLUMNS",
     "BLUE",
+    "BatchWorldArrays",
     "ROBOT_COLUMNS",
     "TEAMS",
     "YELLOW",

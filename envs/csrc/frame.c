@@ -238,3 +238,19 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     }
     return n_kicks;
 }
+
+void sim_frame_batch(const sim_context *const *ctx, int32_t n, const int32_t *deliver,
+                     const uint8_t *post_receive, int32_t *n_kicks, double *qpos_out,
+                     double *qvel_out) {
+    for (int32_t i = 0; i < n; ++i) {
+        const sim_context *c = ctx[i];
+        n_kicks[i] = sim_frame(c, deliver[i]);
+        if (post_receive[i]) fw_receive(c->fw_p, c->fw_b);
+        const int nq = c->m->nq, nv = c->m->nv;
+        const mjtNum *qp = c->d->qpos, *qv = c->d->qvel;
+        double *po = qpos_out + (size_t)i * (size_t)nq;
+        double *vo = qvel_out + (size_t)i * (size_t)nv;
+        for (int j = 0; j < nq; ++j) po[j] = qp[j];
+        for (int j = 0; j < nv; ++j) vo[j] = qv[j];
+    }
+}

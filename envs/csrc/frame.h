@@ -105,4 +105,15 @@ int sim_header_version(void);
  */
 int32_t sim_frame(const sim_context *c, int32_t deliver_step);
 
+/*
+ * Frames of n fields in one call (envs.batch.BatchCore): for each field i,
+ * n_kicks[i] = sim_frame(ctx[i], deliver[i]), then fw_receive on its firmware where
+ * post_receive[i] (the frame's commands arrived after its last step started, or none did:
+ * the command buffer holds what arrived, or no valid command), then its qpos and qvel are
+ * copied to qpos_out + i * nq and qvel_out + i * nv (all fields have the same nq and nv).
+ */
+void sim_frame_batch(const sim_context *const *ctx, int32_t n, const int32_t *deliver,
+                     const uint8_t *post_receive, int32_t *n_kicks, double *qpos_out,
+                     double *qvel_out);
+
 #endif /* ENVS_FRAME_H */

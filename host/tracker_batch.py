@@ -1,0 +1,585 @@
+"""The tracker of :mod:`host.tracker`, vectorised over ``K`` independent fields.
+
+A batched simulation core steps ``K`` fields, each with the same ``n`` robots, in one go;
+:class:`BatchTracker` folds one camera frame per field into ``K`` sets of tracks with NumPy
+array arithmetic over all fields and robots at once (no Python loop over fields or robots
+in the per-frame path). The models, gates, resets, timeouts and the limit on extrapolation
+are those of :class:`host.tracker.Tracker`, term by term in the same float64 order, so that
+each field's numbers are the scalar tracker's (see the module docstring there): robots
+``(x, y, yaw, vx, vy, omega)`` with the block-diagonal covariance whose x and y blocks are
+equal (one copy kept), the ball ``(x, y, vx, vy)`` with friction in the mean prediction, a
+chi-square gate on the ball, the two-outlier ball reset, the robot reset distance.
+
+Differences from the scalar tracker, by design:
+
+* The robot rows are fixed at construction (the same ``n`` robots in every field, blue
+  first, each team by id) and always present; a robot never seen is a row of zeros with
+  ``visible`` False (the scalar tracker omits it).
+* Each field has a single camera (camera id 0): a frame whose capture time does not
+  advance on that field's previous frame is ignored and counted in ``stale_frames``. With
+  one camera no measurement can be older than its track, and the fixed rows admit no
+  unknown or repeated ids, so the scalar tracker's ``stale_measurements``,
+  ``unknown_ids`` and ``duplicate_ids`` counters have no counterpart here.
+
+State layout: robots in one ``(12, K, n)`` array, component first so that a mask over
+``(fields, robots)`` broadcasts over the components: rows ``x, y, yaw, vx, vy, omega`` then
+the covariance blocks ``A`` (variance of position, of yaw), ``B`` (covariance of position
+and rate, of yaw and its rate), ``C`` (variance of rate, of yaw rate), two rows each; their
+state time (the last measurement's) and a seen flag ``(K, n)``. The ball: one ``(K,)``
+array per scalar (``x, y, vx, vy``, covariance ``a, b, c``, state time, last measurement
+time, the pending outlier's ``x, y, t``, seen and pending flags); with only ``K`` elements
+each, NumPy's per-call cost dominates and flat arrays are the cheapest to operate on.
+
+Cost: the per-frame work is a fixed number of NumPy calls whatever ``K`` and ``n``; rare
+branches (new tracks, resets, outliers, NaN yaw) run only when some field needs them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from host.tracker import TrackerConfig
+from host.world import BLUE, YELLOW, BatchWorldArrays
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_PI2 = math.pi**2
+_TINY = float(np.finfo(np.float64).smallest_subnormal)
+# Robot state rows (axis 0 of BatchTracker._robot).
+_M = slice(0, 3)  # x, y, yaw
+_V = slice(3, 6)  # vx, vy, omega
+_A = slice(6, 8)  # var(pos), var(yaw)
+_B = slice(8, 10)  # cov(pos, vel), cov(yaw, omega)
+_C = slice(10, 12)  # var(vel), var(omega)
+_N_ROBOT_ROWS = 12
+# Which covariance row (position or yaw) serves each mean row x, y, yaw.
+_XYW = np.array([0, 0, 1], dtype=np.intp)
+# The ball's state, one (K,) array each (attribute names): the mean, the covariance
+# (a, b, c) shared by x and y, the state time, the last accepted measurement's time, and the
+# pending outlier (x, y, t); then the flags: ever seen, an outlier pending.
+_BALL_FLOATS = ("_bx", "_by", "_bvx", "_bvy", "_ba", "_bb", "_bc", "_bt", "_btm")
+_PENDING_FLOATS = ("_pend_x", "_pend_y", "_pend_t")
+_BALL_FLAGS = ("_bseen", "_pend_valid")
+
+
+def _ball_predict(
+    x: np.ndarray,
+    y: np.ndarray,
+    vx: np.ndarray,
+    vy: np.ndarray,
+    dt: np.ndarray,
+    decel: float,
+    forward: bool = False,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`host.tracker._ball_mean_predict` on (m,) arrays.
+
+    Constant velocity with a constant deceleration against the velocity until rest; plain
+    constant velocity where ``dt <= 0`` (and everywhere when ``decel <= 0``). ``forward``
+    promises ``dt > 0`` wherever the result is used and skips that case.
+    """
+    if decel <= 0.0:
+        return x + vx * dt, y + vy * dt, vx, vy
+    speed = np.hypot(vx, vy)
+    tau = np.minimum(dt, speed / decel)
+    travelled = speed * tau - 0.5 * decel * tau * tau
+    new_speed = speed - decel * tau
+    # A ball at rest (speed 0, so velocity 0) is divided by the smallest positive float
+    # instead: its unit vector is 0 and it stays put; any other speed is left as it is.
+    speed = np.maximum(speed, _TINY)
+    ux = vx / speed
+    uy = vy / speed
+    px = x + ux * travelled
+    py = y + uy * travelled
+    pvx = ux * new_speed
+    pvy = uy * new_speed
+    if not forward:
+        back = dt <= 0.0
+        if np.count_nonzero(back):
+            px = np.where(back, x + vx * dt, px)
+            py = np.where(back, y + vy * dt, py)
+            pvx = np.where(back, vx, pvx)
+            pvy = np.where(back, vy, pvy)
+    return px, py, pvx, pvy
+
+
+def _wrap(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Wrap to [-pi, pi), bit for bit as the scalar tracker's ``(a + pi) % 2pi - pi``.
+
+    Python's float ``%`` is ``fmod`` moved into the divisor's sign (and ``+0.0`` for a zero
+    remainder, which gives the same ``-pi``); ``np.fmod`` with that correction is cheaper
+    than ``np.remainder``.
+    """
+    out = np.add(angle, _PI, out=out)
+    np.fmod(out, _TWO_PI, out=out)
+    out += (out < 0.0) * _TWO_PI  # + 0.0 elsewhere: the same float (-0.0 turns +0.0)
+    out -= _PI
+    return out
+
+
+class BatchTracker:
+    """:class:`host.tracker.Tracker` for ``K`` fields with the same fixed robots.
+
+    Every method takes an optional ``fields``: a 1-D integer index array of distinct field
+    indices (``0 <= k < K``) selecting the fields meant; inputs then have a leading axis of
+    ``len(fields)`` in that order. None means all ``K`` fields (leading axis ``K``), the fast
+    path.
+
+    Attributes:
+        config: the parameters (those of the scalar tracker).
+        n_fields: ``K``.
+        n_robots: ``n``.
+        robot_ids: (n,) int64 wire ids of the rows (read-only).
+        robot_team: (n,) int8 team codes of the rows (read-only).
+        frames: (K,) int64 frames applied per field.
+        stale_frames: (K,) frames ignored because the capture time did not advance.
+        robot_resets: (K,) robot tracks restarted after a jump.
+        ball_outliers: (K,) ball measurements rejected by the gate.
+        ball_resets: (K,) ball tracks reset by two consistent outliers.
+    """
+
+    def __init__(
+        self,
+        config: TrackerConfig | None,
+        n_fields: int,
+        robot_ids: np.ndarray,
+        robot_team: np.ndarray,
+    ) -> None:
+        """Create ``n_fields`` empty sets of tracks.
+
+        Args:
+            config: parameters; ``TrackerConfig()`` (RC2021 figures) when None.
+            n_fields: ``K``, at least 1.
+            robot_ids: (n,) wire ids of the robot rows, each in ``0..max_robot_id``.
+            robot_team: (n,) :data:`host.world.BLUE` or :data:`host.world.YELLOW` per row;
+                the rows must list blue then yellow, each team by increasing id.
+
+        Raises:
+            ValueError: a bad ``n_fields``, shapes that disagree, an id out of range, an
+                unknown team code, or rows out of order or repeated.
+        """
+        self.config = cfg = config if config is not None else TrackerConfig()
+        if isinstance(n_fields, bool) or not isinstance(n_fields, int | np.integer):
+            raise ValueError(f"n_fields must be an int, got {n_fields!r}")
+        if n_fields < 1:
+            raise ValueError(f"n_fields must be >= 1, got {n_fields}")
+        ids = np.asarray(robot_ids)
+        team = np.asarray(robot_team)
+        if ids.ndim != 1 or team.shape != ids.shape:
+            raise ValueError(
+                f"robot_ids and robot_team must both have shape (n,), got {ids.shape} "
+                f"and {team.shape}"
+            )
+        if ids.size and ids.dtype.kind not in "iu":
+            raise ValueError("robot_ids must be integers")
+        if team.size and team.dtype.kind not in "iu":
+            raise ValueError("robot_team must be integers (BLUE or YELLOW)")
+        ids = ids.astype(np.int64)
+        team = team.astype(np.int64)
+        if ids.size and (ids.min() < 0 or ids.max() > cfg.max_robot_id):
+            raise ValueError(f"robot_ids must lie in 0..{cfg.max_robot_id} (max_robot_id)")
+        if not np.isin(team, (BLUE, YELLOW)).all():
+            raise ValueError("robot_team entries must be BLUE or YELLOW")
+        slots = team * (cfg.max_robot_id + 1) + ids
+        if (np.diff(slots) <= 0).any():
+            raise ValueError(
+                "robot rows must be distinct and ordered blue then yellow, each team by id"
+            )
+        self.n_fields = int(n_fields)
+        self.n_robots = int(ids.shape[0])
+        self.robot_ids = ids
+        self.robot_team = team.astype(np.int8)
+        self.robot_ids.flags.writeable = False
+        self.robot_team.flags.writeable = False
+
+        # Constants of the filters, shaped to broadcast over (position, yaw) rows.
+        r = float(cfg.robot_pos_sigma_m**2)
+        r_yaw = float(cfg.robot_yaw_sigma_rad**2)
+        self._r2 = np.array([r, r_yaw]).reshape(2, 1, 1)
+        self._q2 = np.array([float(cfg.robot_accel_psd), float(cfg.robot_angular_accel_psd)])
+        self._q2 = self._q2.reshape(2, 1, 1)
+        # A new robot track with and without a yaw measurement (the mean x, y and, where
+        # measured, yaw are written over these).
+        init = np.zeros(_N_ROBOT_ROWS)
+        init[6] = r
+        init[10] = float(cfg.robot_init_speed_sigma_m_s**2)
+        init[11] = float(cfg.robot_init_omega_sigma_rad_s**2)
+        init_yaw = init.copy()
+        init_yaw[7] = r_yaw
+        init[7] = _PI2
+        self._init_yaw = init_yaw.reshape(-1, 1, 1)
+        self._init_no_yaw = init.reshape(-1, 1, 1)
+        self._ball_r = float(cfg.ball_pos_sigma_m**2)
+        self._ball_init_var = float(cfg.ball_init_speed_sigma_m_s**2)
+
+        k, n = self.n_fields, self.n_robots
+        self._robot = np.zeros((_N_ROBOT_ROWS, k, n))
+        self._robot_t = np.zeros((k, n))  # state time = last measurement time
+        self._robot_seen = np.zeros((k, n), dtype=bool)
+        for name in _BALL_FLOATS + _PENDING_FLOATS:
+            setattr(self, name, np.zeros(k))
+        for name in _BALL_FLAGS:
+            setattr(self, name, np.zeros(k, dtype=bool))
+        # NaN: no frame yet (no capture time compares as not later than it, as the scalar
+        # tracker accepts any first frame).
+        self._camera_t = np.full(k, np.nan)
+        self.frames = np.zeros(k, dtype=np.int64)
+        self.stale_frames = np.zeros(k, dtype=np.int64)
+        self.robot_resets = np.zeros(k, dtype=np.int64)
+        self.ball_outliers = np.zeros(k, dtype=np.int64)
+        self.ball_resets = np.zeros(k, dtype=np.int64)
+
+    # ------------------------------------------------------------------------------------
+    # Helpers
+    # ------------------------------------------------------------------------------------
+
+    def _index(self, fields: np.ndarray | None) -> tuple[slice | np.ndarray, int]:
+        """The index of the fields meant and their number; validates ``fields``."""
+        if fields is None:
+            return slice(None), self.n_fields
+        f = np.asarray(fields)
+        if f.ndim != 1 or (f.size and f.dtype.kind not in "iu"):
+            raise ValueError("fields must be a 1-D integer index array")
+        f = f.astype(np.intp, copy=False)
+        m = f.shape[0]
+        if m:
+            if f.min() < 0 or f.max() >= self.n_fields:
+                raise ValueError(f"fields must lie in 0..{self.n_fields - 1}")
+            if m > 1 and np.unique(f).shape[0] != m:
+                raise ValueError("fields must be distinct")
+        return f, m
+
+    @staticmethod
+    def _array(value: object, dtype: type, shape: tuple[int, ...], name: str) -> np.ndarray:
+        arr = np.asarray(value, dtype=dtype)
+        if arr.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+        return arr
+
+    def reset(self, fields: np.ndarray | None = None) -> None:
+        """Forget the tracks of ``fields`` (all when None) and zero their counters."""
+        idx, _ = self._index(fields)
+        self._robot[:, idx] = 0.0
+        self._robot_t[idx] = 0.0
+        self._robot_seen[idx] = False
+        for name in _BALL_FLOATS + _PENDING_FLOATS + _BALL_FLAGS:
+            getattr(self, name)[idx] = 0
+        self._camera_t[idx] = np.nan
+        for counter in (
+            self.frames,
+            self.stale_frames,
+            self.robot_resets,
+            self.ball_outliers,
+            self.ball_resets,
+        ):
+            counter[idx] = 0
+
+    # ------------------------------------------------------------------------------------
+    # Updates
+    # ------------------------------------------------------------------------------------
+
+    def update(
+        self,
+        t_capture: np.ndarray,
+        present: np.ndarray,
+        ball_xy: np.ndarray,
+        ball_seen: np.ndarray,
+        robot_xy: np.ndarray,
+        robot_yaw: np.ndarray,
+        robot_seen: np.ndarray,
+        fields: np.ndarray | None = None,
+    ) -> None:
+        """Fold one camera frame per selected field into its tracks.
+
+        Entries that are not seen (``ball_seen`` or ``robot_seen`` False, or the field not
+        ``present``) are ignored, whatever their values (NaN is fine).
+
+        Args:
+            t_capture: (m,) capture time of each field's frame in s; a field's frames must
+                come in capture order (a time that does not advance is a stale frame).
+            present: (m,) whether the field got a frame at all; fields without one are
+                left untouched.
+            ball_xy: (m, 2) ball position in m.
+            ball_seen: (m,) whether the frame holds the ball.
+            robot_xy: (m, n, 2) robot positions in m, rows as at construction.
+            robot_yaw: (m, n) robot headings in rad; NaN where a detection has no
+                orientation (its position is still used).
+            robot_seen: (m, n) whether the frame holds each robot.
+            fields: the fields meant (see the class docstring); None for all.
+
+        Raises:
+            ValueError: a bad ``fields`` or an input of the wrong shape.
+        """
+        idx, m = self._index(fields)
+        n = self.n_robots
+        f64 = np.float64
+        t = self._array(t_capture, f64, (m,), "t_capture")
+        present = self._array(present, bool, (m,), "present")
+        ball_xy = self._array(ball_xy, f64, (m, 2), "ball_xy")
+        ball_seen = self._array(ball_seen, bool, (m,), "ball_seen")
+        robot_xy = self._array(robot_xy, f64, (m, n, 2), "robot_xy")
+        robot_yaw = self._array(robot_yaw, f64, (m, n), "robot_yaw")
+        robot_seen = self._array(robot_seen, bool, (m, n), "robot_seen")
+
+        camera_t = self._camera_t[idx]
+        stale = present & (t <= camera_t)
+        accepted = present ^ stale
+        self.stale_frames[idx] += stale
+        self.frames[idx] += accepted
+        self._camera_t[idx] = np.where(accepted, t, camera_t)
+        self._update_ball(idx, t, accepted & ball_seen, ball_xy)
+        self._update_robots(idx, t, accepted[:, None] & robot_seen, robot_xy, robot_yaw)
+
+    def _update_robots(
+        self,
+        idx: slice | np.ndarray,
+        t: np.ndarray,
+        meas: np.ndarray,
+        xy: np.ndarray,
+        yaw: np.ndarray,
+    ) -> None:
+        """The robot half of :meth:`host.tracker.Tracker._update_robots`, all at once.
+
+        Every (field, robot) is computed as if measured and the result kept where
+        ``meas``: predict the mean, wrap the yaw innovation, restart after a timeout or a
+        jump, else predict the covariance blocks and update (no yaw update where the yaw
+        is NaN).
+        """
+        cfg = self.config
+        full = isinstance(idx, slice)
+        state = self._robot[:, idx]  # (12, m, n)
+        t_state = self._robot_t[idx]
+        seen = self._robot_seen[idx]
+        tt = t[:, None]
+        dt = tt - t_state
+        new = dt > cfg.robot_timeout_s  # the state time is the last measurement's
+        new |= ~seen
+        rate = state[_V]
+        mean = rate * dt
+        mean += state[_M]
+        no_yaw = np.isnan(yaw)
+        any_no_yaw = np.count_nonzero(no_yaw) > 0
+        innov = np.empty_like(mean)
+        np.subtract(xy.transpose(2, 0, 1), mean[0:2], out=innov[0:2])
+        np.subtract(yaw, mean[2], out=innov[2])
+        _wrap(innov[2], out=innov[2])
+        if any_no_yaw:
+            np.copyto(innov[2], 0.0, where=no_yaw)
+        jump = innov[0] * innov[0]
+        jump += innov[1] * innov[1]
+        jump = jump > cfg.robot_reset_distance_m**2
+        jumped = jump & meas
+        jumped &= ~new
+        if np.count_nonzero(jumped):
+            self.robot_resets[idx] += np.count_nonzero(jumped, axis=1)
+        new |= jump
+        # Predict the covariance blocks (continuous white-noise acceleration). In-place
+        # sums keep the scalar tracker's order: x += y is y + x, the same float.
+        q = self._q2
+        dt2 = dt * dt
+        dt3 = dt2 * dt
+        dt3 /= 3.0
+        hdt2 = 0.5 * dt2
+        a0, b0, c0 = state[_A], state[_B], state[_C]
+        a = (2.0 * dt) * b0
+        a += a0
+        a += dt2 * c0
+        a += q * dt3
+        b = dt * c0
+        b += b0
+        b += q * hdt2
+        c = q * dt
+        c += c0
+        # Update with the measurement (no yaw update where the yaw is unknown).
+        s = a + self._r2
+        ka = a / s
+        kb = b / s
+        if any_no_yaw:
+            np.copyto(ka[1], 0.0, where=no_yaw)
+            np.copyto(kb[1], 0.0, where=no_yaw)
+        updated = np.empty_like(state)
+        u = updated[_M]
+        np.multiply(ka[_XYW], innov, out=u)
+        u += mean
+        _wrap(u[2], out=u[2])
+        u = updated[_V]
+        np.multiply(kb[_XYW], innov, out=u)
+        u += rate
+        for k, x, y, row in ((ka, a, a, _A), (ka, b, b, _B), (kb, b, c, _C)):
+            u = updated[row]
+            np.multiply(k, x, out=u)
+            np.subtract(y, u, out=u)
+        restart = new & meas
+        if np.count_nonzero(restart):
+            init = np.where(no_yaw, self._init_no_yaw, self._init_yaw)
+            init[0:2] = xy.transpose(2, 0, 1)
+            np.copyto(init[2], yaw, where=~no_yaw)
+            np.copyto(updated, init, where=restart)
+        np.copyto(updated, state, where=~meas)
+        t_state = np.where(meas, tt, t_state)
+        seen = seen | meas
+        if full:
+            self._robot, self._robot_t, self._robot_seen = updated, t_state, seen
+        else:
+            self._robot[:, idx] = updated
+            self._robot_t[idx] = t_state
+            self._robot_seen[idx] = seen
+
+    def _update_ball(
+        self, idx: slice | np.ndarray, t: np.ndarray, meas: np.ndarray, z: np.ndarray
+    ) -> None:
+        """:meth:`host.tracker.Tracker._update_ball` for the fields where ``meas``."""
+        cfg = self.config
+        r = self._ball_r
+        q = cfg.ball_accel_psd
+        x, y, vx, vy, a, b, c, t_state, t_meas = (getattr(self, k)[idx] for k in _BALL_FLOATS)
+        seen = self._bseen[idx]
+        pending_valid = self._pend_valid[idx]
+        zx = z[:, 0]
+        zy = z[:, 1]
+        dt = t - t_state
+        new = t - t_meas > cfg.ball_timeout_s
+        new |= ~seen
+        new &= meas
+        old = meas ^ new
+        # Predict (the scalar tracker's sums in its order) and gate.
+        px, py, pvx, pvy = _ball_predict(x, y, vx, vy, dt, cfg.ball_friction_m_s2, forward=True)
+        dt2 = dt * dt
+        pa = a + 2.0 * dt * b + dt2 * c + q * dt2 * dt / 3.0
+        pb = b + dt * c + 0.5 * q * dt2
+        pc = c + q * dt
+        ix = zx - px
+        iy = zy - py
+        s = pa + r
+        outlier = (ix * ix + iy * iy) / s > cfg.ball_gate_chi2
+        outlier &= old
+        ka = pa / s
+        kb = pb / s
+        new_state = [
+            px + ka * ix,
+            py + ka * iy,
+            pvx + kb * ix,
+            pvy + kb * iy,
+            pa - ka * pa,
+            pb - ka * pb,
+            pc - kb * pb,
+        ]
+        if np.count_nonzero(outlier):
+            self.ball_outliers[idx] += outlier
+            pend_x, pend_y, pend_t = (getattr(self, k)[idx] for k in _PENDING_FLOATS)
+            gap = t - pend_t
+            reset = (
+                outlier
+                & pending_valid
+                & (gap > 0.0)
+                & (gap <= cfg.ball_reset_window_s)
+                & (np.hypot(zx - pend_x, zy - pend_y) <= cfg.ball_max_speed_m_s * gap)
+            )
+            keep = outlier ^ reset
+            # An outlier keeps the prediction (the state moves to t, the measurement is
+            # dropped) and becomes the pending outlier.
+            predicted = (px, py, pvx, pvy, pa, pb, pc)
+            new_state = [np.where(keep, p, u) for p, u in zip(predicted, new_state, strict=True)]
+            if np.count_nonzero(reset):
+                # Two consistent outliers (the ball was kicked): restart from them.
+                self.ball_resets[idx] += reset
+                gap = np.where(reset, gap, 1.0)
+                restarted = (
+                    zx,
+                    zy,
+                    (zx - pend_x) / gap,
+                    (zy - pend_y) / gap,
+                    r,
+                    r / gap,
+                    2.0 * r / (gap * gap),
+                )
+                new_state = [
+                    np.where(reset, p, u) for p, u in zip(restarted, new_state, strict=True)
+                ]
+            if np.count_nonzero(keep):
+                self._store(
+                    idx,
+                    _PENDING_FLOATS,
+                    (
+                        np.where(keep, zx, pend_x),
+                        np.where(keep, zy, pend_y),
+                        np.where(keep, t, pend_t),
+                    ),
+                )
+        else:
+            keep = outlier  # all False
+        if np.count_nonzero(new):
+            # A new track (first sight or after a timeout).
+            fresh = (zx, zy, 0.0, 0.0, r, 0.0, self._ball_init_var)
+            new_state = [np.where(new, p, u) for p, u in zip(fresh, new_state, strict=True)]
+        values = [
+            np.where(meas, u, v) for u, v in zip(new_state, (x, y, vx, vy, a, b, c), strict=True)
+        ]
+        values.append(np.where(meas, t, t_state))
+        values.append(np.where(meas ^ keep, t, t_meas))  # keep lies within meas
+        self._store(idx, _BALL_FLOATS, values)
+        self._store(idx, _BALL_FLAGS, (seen | meas, np.where(meas, keep, pending_valid)))
+
+    def _store(self, idx: slice | np.ndarray, names: tuple[str, ...], values: object) -> None:
+        """Write (m,) ``values`` to the (K,) attributes ``names`` at ``idx``."""
+        if isinstance(idx, slice):  # all fields: the new arrays replace the old
+            vars(self).update(zip(names, values, strict=True))
+        else:
+            for name, value in zip(names, values, strict=True):
+                getattr(self, name)[idx] = value
+
+    # ------------------------------------------------------------------------------------
+    # Queries
+    # ------------------------------------------------------------------------------------
+
+    def world_arrays(self, t_now: np.ndarray, fields: np.ndarray | None = None) -> BatchWorldArrays:
+        """Every track of the selected fields predicted to ``t_now`` (m,).
+
+        As :meth:`host.tracker.Tracker.world_arrays` per field, except that every robot row
+        is present: a robot never seen is a row of zeros, not visible. Robots and ball
+        unseen for longer than their timeout are predicted (at most the maximum
+        extrapolation past their last measurement) and not visible; a ball never seen is
+        at the origin, not visible.
+        """
+        cfg = self.config
+        idx, m = self._index(fields)
+        t_now = self._array(t_now, np.float64, (m,), "t_now")
+
+        t_meas = self._btm[idx]
+        t_target = np.minimum(t_now, t_meas + cfg.ball_max_extrapolation_s)
+        ball = np.zeros((m, 6))
+        ball[:, 0], ball[:, 1], ball[:, 3], ball[:, 4] = _ball_predict(
+            self._bx[idx],
+            self._by[idx],
+            self._bvx[idx],
+            self._bvy[idx],
+            t_target - self._bt[idx],
+            cfg.ball_friction_m_s2,
+        )
+        ball_visible = self._bseen[idx] & (t_now - t_meas <= cfg.ball_timeout_s)
+
+        # A robot never seen has a zero state, which predicts to a zero row.
+        robot = self._robot[:, idx]
+        t_state = self._robot_t[idx]
+        tn = t_now[:, None]
+        # fmin: the scalar tracker's (t_now if t_now <= t_to else t_to), NaN included.
+        dt = np.fmin(tn, t_state + cfg.robot_max_extrapolation_s)
+        dt -= t_state
+        rows = np.empty((6, m, self.n_robots))
+        mean = rows[_M]
+        np.multiply(robot[_V], dt, out=mean)
+        mean += robot[_M]
+        _wrap(mean[2], out=mean[2])
+        rows[_V] = robot[_V]
+        rows = rows.transpose(1, 2, 0).copy()
+        visible = self._robot_seen[idx] & (tn - t_state <= cfg.robot_timeout_s)
+        return BatchWorldArrays(
+            t=t_now.copy(),
+            ball=ball,
+            ball_visible=ball_visible,
+            robot_ids=self.robot_ids,
+            robot_team=self.robot_team,
+            robots=rows,
+            robot_visible=visible,
+        )

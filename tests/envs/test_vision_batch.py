@@ -1,0 +1,377 @@
+"""The batched simulated SSL-Vision (envs.vision_batch) against the scalar model."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from envs.vision import VisionConfig, VisionModel
+from envs.vision_batch import BatchVision, VisionFrames
+
+DT = 1.0 / 60.0
+H0 = VisionConfig().ball_plane_height_m
+
+
+def _trajectories(rng: np.random.Generator, k: int, n: int, steps: int, dt: float):
+    """Random ball (steps, k, 3) and robot (steps, k, n, 3) trajectories: robots wander and
+    spin through +-pi (starting outside [-pi, pi)), the ball rolls, is chipped (z above the
+    ball plane), and sometimes lies below the plane."""
+    s = np.arange(steps)[:, None] * dt
+    robot_xy = rng.uniform(-4.0, 4.0, (k, n, 2)) + np.cumsum(
+        rng.normal(0.0, 0.02, (steps, k, n, 2)), axis=0
+    )
+    yaw0 = rng.uniform(-7.0, 7.0, (k, n))
+    spin = rng.uniform(-12.0, 12.0, (k, n))
+    yaw = yaw0 + spin * s[:, :, None]
+    robots = np.concatenate((robot_xy, yaw[..., None]), axis=-1)
+    ball_xy = rng.uniform(-3.0, 3.0, (k, 2)) + rng.uniform(-2.0, 2.0, (k, 2)) * s[:, :, None]
+    phase = rng.uniform(0.0, 2 * math.pi, k)
+    chip = 0.8 * np.sin(3.0 * s + phase)  # in the air half of the time
+    z = np.where(chip > 0.0, H0 + chip, H0)
+    z[::7] = 0.0  # below the plane: reported where it is
+    balls = np.concatenate((ball_xy, z[..., None]), axis=-1)
+    return balls, robots
+
+
+def _check_against_scalar(
+    frames: list[VisionFrames], dets: list[list], fields: np.ndarray, n: int
+) -> None:
+    """The rounds of one batch poll equal the scalar models' polls of the same fields."""
+    for row, i in enumerate(fields):
+        present = [fr.present[row] for fr in frames]
+        got = int(sum(present))
+        assert got == len(dets[i])
+        assert present == [True] * got + [False] * (len(frames) - got)  # rounds fill up in order
+        for fr, det in zip(frames, dets[i], strict=False):
+            assert fr.t_capture[row] == det.t_capture
+            assert fr.t_sent[row] == det.t_sent
+            assert fr.t_received[row] == det.t_received
+            assert fr.frame_number[row] == det.frame_number
+            assert fr.ball_seen[row] and det.ball_xy is not None
+            np.testing.assert_allclose(fr.ball_xy[row], det.ball_xy, rtol=1e-12, atol=0.0)
+            xy = np.concatenate((det.blue_xy, det.yellow_xy))
+            yaw = np.concatenate((det.blue_yaw, det.yellow_yaw))
+            assert fr.robot_seen[row].all() and xy.shape == (n, 2)
+            np.testing.assert_allclose(fr.robot_xy[row], xy, rtol=1e-12, atol=0.0)
+            np.testing.assert_allclose(fr.robot_yaw[row], yaw, rtol=1e-12, atol=0.0)
+
+
+def test_noiseless_matches_scalar_models_frame_by_frame() -> None:
+    k, n = 4, 6
+    ids = np.r_[np.arange(3), np.arange(3)]
+    team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
+    transport = [0.0, 0.035, 0.02, 0.1]  # not multiples of the frame period
+    cfgs = [VisionConfig.noiseless(transport_delay_s=d, processing_delay_s=0.01) for d in transport]
+    scalar = [VisionModel(c, np.random.default_rng(i)) for i, c in enumerate(cfgs)]
+    batch = BatchVision(
+        VisionConfig.noiseless(processing_delay_s=0.01), k, n, np.random.default_rng(9)
+    )
+    batch.set_field_params(total_delay_s=np.array([c.total_delay_s for c in cfgs]))
+
+    dt_phys = 1.0 / 240.0  # physics steps; the camera captures when due
+    steps = 1200
+    offsets = np.array([0.0, 0.003, 0.0071, 0.0123])
+    balls, robots = _trajectories(np.random.default_rng(0), k, n, steps, dt_phys)
+    assert (balls[..., 2] > H0).any() and (balls[..., 2] < H0).any()
+    all_fields = np.arange(k)
+    multi_round = 0
+    for s in range(steps):
+        t = offsets + s * dt_phys
+        due = batch.due(t)
+        assert due.tolist() == [m.due(float(ti)) for m, ti in zip(scalar, t, strict=True)]
+        f = np.flatnonzero(due)
+        for i in f:
+            scalar[i].observe(
+                float(t[i]), balls[s, i], robots[s, i, :, :2], robots[s, i, :, 2], ids, team
+            )
+        batch.observe(t[f], balls[s, f], robots[s, f], fields=f)
+        if s % 240 < 120 or s % 5 == 0:  # polls every step, then every fifth (several rounds)
+            frames = batch.poll(t)
+            dets = [m.poll(float(ti)) for m, ti in zip(scalar, t, strict=True)]
+            _check_against_scalar(frames, dets, all_fields, n)
+            multi_round += len(frames) > 1
+        assert batch.pending.tolist() == [m.pending for m in scalar]
+        assert batch.frame_number.tolist() == [m.frame_number for m in scalar]
+    assert multi_round > 10
+    final = batch.poll(1e9)
+    _check_against_scalar(final, [m.poll(1e9) for m in scalar], all_fields, n)
+    assert batch.pending.tolist() == [0] * k
+
+
+def test_one_field_with_noise_and_misses_equals_the_scalar_model() -> None:
+    """With K = 1 the batch draws what the scalar model draws, in its order (noise
+    (1, n + 1, 3), ball miss, robot misses), so equally seeded they agree bit for bit."""
+    n = 6
+    ids = np.r_[np.arange(3), np.arange(3)]
+    team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
+    cfg = VisionConfig.rc2021(ball_miss_probability=0.2, robot_miss_probability=0.2)
+    scalar = VisionModel(cfg, np.random.default_rng(5))
+    batch = BatchVision(cfg, 1, n, np.random.default_rng(5))
+    balls, robots = _trajectories(np.random.default_rng(6), 1, n, 300, DT)
+    misses = [0, 0]
+    for s in range(300):
+        t = s * DT
+        scalar.observe(t, balls[s, 0], robots[s, 0, :, :2], robots[s, 0, :, 2], ids, team)
+        batch.observe(np.array([t]), balls[s], robots[s])
+        dets = scalar.poll(t)
+        frames = batch.poll(t)
+        assert len(frames) == len(dets)
+        for fr, det in zip(frames, dets, strict=True):
+            assert fr.present[0] and fr.frame_number[0] == det.frame_number
+            assert (fr.t_capture[0], fr.t_sent[0], fr.t_received[0]) == (
+                det.t_capture,
+                det.t_sent,
+                det.t_received,
+            )
+            assert fr.ball_seen[0] == (det.ball_xy is not None)
+            if det.ball_xy is not None:
+                np.testing.assert_array_equal(fr.ball_xy[0], det.ball_xy)
+            seen = fr.robot_seen[0]
+            np.testing.assert_array_equal(ids[seen], np.r_[det.blue_ids, det.yellow_ids])
+            np.testing.assert_array_equal(
+                fr.robot_xy[0][seen], np.concatenate((det.blue_xy, det.yellow_xy))
+            )
+            np.testing.assert_array_equal(
+                fr.robot_yaw[0][seen], np.r_[det.blue_yaw, det.yellow_yaw]
+            )
+            misses[0] += not fr.ball_seen[0]
+            misses[1] += int((~seen).sum())
+    assert misses[0] > 20 and misses[1] > 100
+
+
+def test_noise_statistics_per_field() -> None:
+    k, n, frames = 6, 12, 5000
+    ball_sigma = np.array([0.001, 0.002, 0.0005, 0.003, 0.001, 0.0015])
+    robot_sigma = np.array([0.0013, 0.0005, 0.004, 0.001, 0.002, 0.0013])
+    yaw_sigma = np.array([0.01, 0.03, 0.005, 0.02, 0.1, 0.01])
+    p_ball, p_robot = 0.1, 0.05
+    cfg = VisionConfig.rc2021(ball_miss_probability=p_ball, robot_miss_probability=p_robot)
+    vision = BatchVision(cfg, k, n, np.random.default_rng(3))
+    vision.set_field_params(None, ball_sigma, robot_sigma, yaw_sigma, [0.045, 0.0, 0.03] * 2)
+    rng = np.random.default_rng(4)
+    ball = np.column_stack((rng.uniform(-3, 3, (k, 2)), np.full(k, H0)))  # on the plane
+    pose = np.concatenate((rng.uniform(-4, 4, (k, n, 2)), np.full((k, n, 1), math.pi - 1e-3)), -1)
+    pose[:, ::2, 2] = -math.pi + 1e-3  # noise pushes many of them across +-pi
+
+    out = []
+    for f in range(frames):
+        vision.observe(f * DT, ball, pose)
+        out.extend(vision.poll(f * DT))
+    out.extend(vision.poll(1e9))
+
+    # rounds mix fields (the delays differ): regroup each field's frames in arrival order
+    def per_field(name: str) -> np.ndarray:
+        rows = [[getattr(fr, name)[i] for fr in out if fr.present[i]] for i in range(k)]
+        assert all(len(r) == frames for r in rows)
+        return np.stack([np.stack(r) for r in rows], axis=1)  # (frames, k, ...)
+
+    ball_xy = per_field("ball_xy")
+    ball_seen = per_field("ball_seen")
+    robot_xy = per_field("robot_xy")  # (frames, k, n, 2)
+    robot_yaw = per_field("robot_yaw")
+    robot_seen = per_field("robot_seen")
+    numbers = per_field("frame_number")
+    assert (numbers == np.arange(frames)[:, None]).all()
+
+    # misses carry NaN, detections do not
+    assert np.isnan(ball_xy[~ball_seen]).all() and not np.isnan(ball_xy[ball_seen]).any()
+    assert np.isnan(robot_xy[~robot_seen]).all() and not np.isnan(robot_xy[robot_seen]).any()
+    seen_yaw = robot_yaw[robot_seen]
+    assert seen_yaw.min() >= -math.pi and seen_yaw.max() < math.pi
+    assert (seen_yaw > 3.0).mean() > 0.2 and (seen_yaw < -3.0).mean() > 0.2
+
+    for i in range(k):
+        b = ball_xy[:, i][ball_seen[:, i]] - ball[i, :2]
+        seen = robot_seen[:, i]
+        r = (robot_xy[:, i] - pose[i, :, :2])[seen]
+        y = (robot_yaw[:, i] - pose[i, :, 2])[seen]
+        y = np.mod(y + math.pi, 2 * math.pi) - math.pi
+        for err, sigma in ((b, ball_sigma[i]), (r, robot_sigma[i]), (y, yaw_sigma[i])):
+            assert np.std(err) == pytest.approx(sigma, rel=0.05)
+            assert abs(np.mean(err)) < 0.05 * sigma
+
+        # miss rates within five binomial standard deviations
+        tol = 5.0 * math.sqrt(p_ball * (1 - p_ball) / frames)
+        assert abs((~ball_seen[:, i]).mean() - p_ball) < tol
+        tol = 5.0 * math.sqrt(p_robot * (1 - p_robot) / (frames * n))
+        assert abs((~robot_seen[:, i]).mean() - p_robot) < tol
+
+
+def test_steady_state_poll_yields_at_most_one_round() -> None:
+    k, n = 5, 3
+    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0))
+    vision.set_field_params(total_delay_s=np.array([0.0, 0.01, 0.045, 0.05, 0.2]))
+    ball = np.zeros((k, 3))
+    pose = np.zeros((k, n, 3))
+    cap = vision.capacity
+    counts = []
+    misses = 0
+    for f in range(200):
+        vision.observe(f * DT, ball, pose)
+        frames = vision.poll(f * DT)
+        assert len(frames) <= 1
+        counts.append(len(frames))
+        if frames:
+            fr = frames[0]
+            assert (fr.t_received <= f * DT + 1e-9)[fr.present].all()
+            missed = fr.present & ~fr.ball_seen  # ball misses only (rc2021): NaN there
+            assert np.isnan(fr.ball_xy[missed]).all() and fr.robot_seen[fr.present].all()
+            assert not np.isnan(fr.ball_xy[fr.present & fr.ball_seen]).any()
+            misses += int(missed.sum())
+    assert sum(counts) >= 190 and misses > 10
+    assert vision.capacity == cap  # the ring never had to grow
+
+
+def test_absent_rows_are_blank() -> None:
+    vision = BatchVision(VisionConfig.noiseless(), 2, 2, np.random.default_rng(0))
+    vision.set_field_params(total_delay_s=[0.0, 0.1])
+    vision.observe(0.0, np.ones((2, 3)), np.ones((2, 2, 3)))
+    (fr,) = vision.poll(0.0)
+    assert fr.present.tolist() == [True, False]
+    assert fr.frame_number.tolist() == [0, -1]
+    assert not fr.ball_seen[1] and not fr.robot_seen[1].any()
+    assert np.isnan(fr.t_capture[1]) and np.isnan(fr.ball_xy[1]).all()
+    assert np.isnan(fr.robot_xy[1]).all() and np.isnan(fr.robot_yaw[1]).all()
+    assert vision.pending.tolist() == [0, 1]
+
+
+def test_subsets() -> None:
+    k, n = 4, 2
+    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0))
+    sub = np.array([3, 1])
+    ball = np.array([[1.0, 2.0, H0], [3.0, 4.0, H0]])
+    pose = np.arange(2 * n * 3, dtype=np.float64).reshape(2, n, 3) * 0.1
+    vision.observe(np.array([0.5, 0.25]), ball, pose, fields=sub)
+    assert vision.pending.tolist() == [0, 1, 0, 1]
+    assert vision.frame_number.tolist() == [0, 1, 0, 1]
+    assert vision.due(0.0).tolist() == [True, False, True, False]
+    assert vision.poll(10.0, fields=np.array([0, 2])) == []
+    (fr,) = vision.poll(np.array([0.5, 0.0]), fields=sub)  # field 1 not arrived at t = 0
+    assert fr.present.tolist() == [True, False]
+    np.testing.assert_array_equal(fr.ball_xy[0], ball[0, :2])
+    np.testing.assert_array_equal(fr.robot_xy[0], pose[0, :, :2])
+    assert fr.t_capture[0] == 0.5
+    (fr,) = vision.poll(10.0)
+    assert fr.present.tolist() == [False, True, False, False]
+    np.testing.assert_array_equal(fr.ball_xy[1], ball[1, :2])
+    assert vision.pending.tolist() == [0] * k
+    # an empty selection is a no-op
+    vision.observe(np.empty(0), np.empty((0, 3)), np.empty((0, n, 3)), fields=np.array([], int))
+    assert vision.poll(10.0, fields=np.array([], dtype=np.intp)) == []
+
+
+def test_reset_of_a_subset() -> None:
+    k, n = 3, 1
+    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0))
+    ball, pose = np.zeros((k, 3)), np.zeros((k, n, 3))
+    for f in range(3):
+        vision.observe(f * DT, ball, pose)
+    vision.reset(np.array([0, 2]))
+    assert vision.pending.tolist() == [0, 3, 0]
+    assert vision.frame_number.tolist() == [0, 3, 0]
+    assert vision.due(3 * DT - 0.005).tolist() == [True, False, True]
+    vision.observe(3 * DT, ball, pose)
+    frames = vision.poll(1e9)
+    assert [fr.present.tolist() for fr in frames] == [
+        [True, True, True],
+        [False, True, False],
+        [False, True, False],
+        [False, True, False],
+    ]
+    assert frames[0].frame_number.tolist() == [0, 0, 0]
+    assert frames[3].frame_number.tolist() == [-1, 3, -1]
+    vision.reset()
+    assert vision.pending.tolist() == [0] * k and vision.frame_number.tolist() == [0] * k
+
+
+def test_ring_grows_and_keeps_order() -> None:
+    k, n = 2, 1
+    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0))
+    cap = vision.capacity
+    ball, pose = np.zeros((k, 3)), np.zeros((k, n, 3))
+    frames_in = 3 * cap + 1  # never polled: the ring must grow
+    for f in range(frames_in):
+        ball[:, 0] = f
+        vision.observe(f * DT, ball, pose)
+        if f == 2:  # wrap the head off slot 0 before growing
+            vision.poll(np.array([f * DT, -1.0]))
+    assert vision.capacity > cap
+    frames = vision.poll(1e9)
+    assert len(frames) == frames_in
+    got1 = [fr.ball_xy[1, 0] for fr in frames]
+    assert got1 == list(range(frames_in))
+    got0 = [fr.ball_xy[0, 0] for fr in frames if fr.present[0]]
+    assert got0 == list(range(3, frames_in))
+
+    # a larger delay grows the ring; frames in flight keep their arrival times (FIFO)
+    vision.reset()
+    vision.observe(0.0, ball, pose)
+    vision.set_field_params(total_delay_s=[2.0, 0.0])
+    assert vision.capacity >= math.ceil(2.0 / DT)
+    vision.observe(DT, ball, pose)
+    frames = vision.poll(DT)
+    assert [fr.present.tolist() for fr in frames] == [[True, True], [False, True]]
+    assert vision.pending.tolist() == [1, 0]
+    (fr,) = vision.poll(DT + 2.0)
+    assert fr.t_received[0] == DT + 2.0
+
+
+@pytest.mark.parametrize(
+    "name", ["ball_sigma_m", "robot_sigma_m", "yaw_sigma_rad", "total_delay_s"]
+)
+def test_set_field_params_validation(name: str) -> None:
+    vision = BatchVision(VisionConfig.rc2021(), 3, 2, np.random.default_rng(0))
+    before = vision.field_params()
+    with pytest.raises(ValueError, match=name):
+        vision.set_field_params(np.array([0, 2]), **{name: np.array([0.01, -0.001])})
+    with pytest.raises(ValueError, match=name):
+        vision.set_field_params(np.array([0, 2]), **{name: np.array([0.01, np.nan])})
+    with pytest.raises(ValueError, match=name):
+        vision.set_field_params(np.array([0, 2]), **{name: np.array([0.01, 0.02, 0.03])})
+    after = vision.field_params()
+    assert all((before[key] == after[key]).all() for key in before)  # nothing changed
+    vision.set_field_params(np.array([2]), **{name: 0.5})
+    assert vision.field_params()[name].tolist() == [before[name][0], before[name][1], 0.5]
+
+
+def test_defaults_come_from_config() -> None:
+    cfg = VisionConfig.rc2021(ball_sigma_m=0.002, transport_delay_s=0.02)
+    params = BatchVision(cfg, 2, 1, np.random.default_rng(0)).field_params()
+    assert params["ball_sigma_m"].tolist() == [0.002, 0.002]
+    assert params["robot_sigma_m"].tolist() == [cfg.robot_sigma_m] * 2
+    assert params["yaw_sigma_rad"].tolist() == [cfg.yaw_sigma_rad] * 2
+    assert params["total_delay_s"].tolist() == [cfg.total_delay_s] * 2
+
+
+def test_same_seed_same_frames() -> None:
+    k, n = 3, 4
+    cfg = VisionConfig.rc2021(robot_miss_probability=0.1)
+    balls, robots = _trajectories(np.random.default_rng(1), k, n, 100, DT)
+    runs = []
+    for _ in range(2):
+        vision = BatchVision(cfg, k, n, np.random.default_rng(42))
+        vision.set_field_params(ball_sigma_m=[0.001, 0.002, 0.003])
+        out = []
+        for s in range(100):
+            f = np.array([0, 2]) if s % 3 else None
+            sel = slice(None) if f is None else f
+            vision.observe(s * DT, balls[s, sel], robots[s, sel], fields=f)
+            out.extend(vision.poll(s * DT))
+        runs.append(out)
+    a, b = runs
+    assert len(a) == len(b) > 0
+    for fa, fb in zip(a, b, strict=True):
+        for name in VisionFrames.__dataclass_fields__:
+            np.testing.assert_array_equal(getattr(fa, name), getattr(fb, name))
+
+
+def test_input_validation() -> None:
+    vision = BatchVision(VisionConfig.rc2021(), 2, 3, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="robot_pose"):
+        vision.observe(0.0, np.zeros((2, 3)), np.zeros((2, 2, 3)))
+    with pytest.raises(ValueError, match="fields"):
+        vision.poll(0.0, fields=np.zeros((1, 1), dtype=np.intp))
+    with pytest.raises(TypeError):
+        BatchVision(VisionConfig.rc2021(), 2, 3, 0)  # type: ignore[arg-type]

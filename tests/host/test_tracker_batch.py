@@ -1,0 +1,326 @@
+"""The batched tracker against K scalar trackers fed the same frames."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from host.tracker import Tracker, TrackerConfig
+from host.tracker_batch import BatchTracker
+from host.world import BLUE, YELLOW, BatchWorldArrays, Detection
+
+DT = 1.0 / 60.0
+LATENCY = 0.045
+IDS = np.array([0, 3, 1, 2], dtype=np.int64)
+TEAM = np.array([BLUE, BLUE, YELLOW, YELLOW], dtype=np.int8)
+RTOL, ATOL = 1e-9, 1e-12
+
+
+@dataclass
+class Frame:
+    """One frame for every field, in the batch tracker's form (NaN where unseen)."""
+
+    t: np.ndarray  # (K,)
+    present: np.ndarray  # (K,)
+    ball_xy: np.ndarray  # (K, 2)
+    ball_seen: np.ndarray  # (K,)
+    robot_xy: np.ndarray  # (K, n, 2)
+    robot_yaw: np.ndarray  # (K, n)
+    robot_seen: np.ndarray  # (K, n)
+    t_query: np.ndarray  # (K,) time to ask the world at
+
+    def detection(self, k: int) -> Detection:
+        """Field ``k``'s frame as the scalar tracker's :class:`Detection`."""
+        kw = {}
+        for name, code in (("blue", BLUE), ("yellow", YELLOW)):
+            rows = np.flatnonzero((TEAM == code) & self.robot_seen[k])
+            kw[f"{name}_ids"] = IDS[rows]
+            kw[f"{name}_xy"] = self.robot_xy[k, rows]
+            kw[f"{name}_yaw"] = self.robot_yaw[k, rows]
+        ball = self.ball_xy[k] if self.ball_seen[k] else None
+        return Detection(t_capture=float(self.t[k]), t_sent=float(self.t[k]), ball_xy=ball, **kw)
+
+    def select(self, fields: np.ndarray) -> dict[str, np.ndarray]:
+        """The update arguments of ``fields``."""
+        return {
+            "t_capture": self.t[fields],
+            "present": self.present[fields],
+            "ball_xy": self.ball_xy[fields],
+            "ball_seen": self.ball_seen[fields],
+            "robot_xy": self.robot_xy[fields],
+            "robot_yaw": self.robot_yaw[fields],
+            "robot_seen": self.robot_seen[fields],
+        }
+
+
+def make_stream(seed: int, n_fields: int, n_frames: int) -> list[Frame]:
+    """Random detections of moving robots and a rolling, kicked ball on each field.
+
+    The stream holds noise, missed ball and robot detections, detections without yaw,
+    frames missing for a field (single and in long runs: timeouts), stale frames, kicks
+    (two-outlier ball resets), single ball outliers, a robot teleport (reset distance), a
+    robot and a ball unseen past their timeouts, and query times both ahead of and behind
+    the last frame.
+    """
+    rng = np.random.default_rng(seed)
+    k_all, n = n_fields, IDS.shape[0]
+    decel = TrackerConfig().ball_friction_m_s2
+    pos = rng.uniform(-3.0, 3.0, (k_all, n, 2))
+    vel = rng.uniform(-1.5, 1.5, (k_all, n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, (k_all, n))
+    omega = rng.uniform(-4.0, 4.0, (k_all, n))
+    ball = rng.uniform(-2.0, 2.0, (k_all, 2))
+    ball_v = rng.uniform(-2.0, 2.0, (k_all, 2))
+    ball_v[-1] = 0.0  # the last field's ball starts at rest
+    clock = rng.uniform(0.0, 5.0, k_all)  # each field its own clock
+    last_t = np.full(k_all, np.nan)
+    frames = []
+    for i in range(n_frames):
+        t = clock + i * DT
+        # Truth.
+        vel += rng.normal(0.0, 0.05, vel.shape)
+        pos += vel * DT
+        yaw = (yaw + omega * DT + np.pi) % (2 * np.pi) - np.pi
+        speed = np.hypot(ball_v[:, 0], ball_v[:, 1])
+        new_speed = np.maximum(speed - decel * DT, 0.0)
+        ball_v *= np.where(speed > 0, new_speed / np.where(speed > 0, speed, 1.0), 0.0)[:, None]
+        ball += ball_v * DT
+        for k in range(k_all):
+            if i in (40 + 7 * k, 150):  # a kick
+                ang = rng.uniform(-np.pi, np.pi)
+                ball_v[k] = rng.uniform(3.0, 6.0) * np.array([np.cos(ang), np.sin(ang)])
+        if i == 120:  # a robot put down elsewhere
+            pos[np.arange(k_all), np.arange(k_all) % n] += (1.0, 0.5)
+        # Detections.
+        present = rng.random(k_all) > 0.05
+        for k in range(0, k_all, 2):
+            if 60 + 10 * k <= i < 85 + 10 * k:  # a long gap for some fields
+                present[k] = False
+        ball_seen = rng.random(k_all) > 0.08
+        if k_all > 3:
+            ball_seen[3] &= not 100 <= i < 130
+        robot_seen = rng.random((k_all, n)) > 0.08
+        if k_all > 1:
+            robot_seen[1, 1] &= not 30 <= i < 50
+        ball_xy = ball + rng.normal(0.0, 0.001, ball.shape)
+        if i in (90, 175):  # a single outlier
+            ball_xy[:, 0] += 0.4
+        if i == 99 and k_all > 3:  # a single outlier, then the ball is unseen for long
+            ball_xy[3, 1] += 0.4
+        robot_xy = pos + rng.normal(0.0, 0.0013, pos.shape)
+        robot_yaw = (yaw + rng.normal(0.0, 0.01, yaw.shape) + np.pi) % (2 * np.pi) - np.pi
+        robot_yaw[rng.random(yaw.shape) < 0.05] = np.nan  # no orientation
+        t_cap = t.copy()
+        stale = (rng.random(k_all) < 0.03) & ~np.isnan(last_t)
+        t_cap[stale] = last_t[stale]
+        last_t = np.where(present, t_cap, last_t)
+        # Values that are not seen must not matter.
+        ball_xy[~ball_seen] = np.nan
+        robot_xy[~robot_seen] = np.nan
+        robot_yaw[~robot_seen] = np.nan
+        t_query = t + (LATENCY if i % 3 else -0.02)
+        frames.append(
+            Frame(
+                t_cap,
+                present,
+                ball_xy,
+                ball_seen,
+                robot_xy,
+                robot_yaw.copy(),
+                robot_seen,
+                t_query,
+            )
+        )
+    return frames
+
+
+def assert_field_matches(batch: BatchWorldArrays, k: int, tracker: Tracker, t: float) -> None:
+    """Field ``k`` of ``batch`` equals the scalar tracker's world at ``t``."""
+    ref = tracker.world_arrays(t)
+    assert batch.t[k] == t
+    np.testing.assert_allclose(batch.ball[k], ref.ball, rtol=RTOL, atol=ATOL)
+    assert bool(batch.ball_visible[k]) == ref.ball_visible
+    rows = {(int(team), int(rid)): j for j, (team, rid) in enumerate(zip(TEAM, IDS, strict=True))}
+    seen = [
+        rows[(int(team), int(rid))] for team, rid in zip(ref.robot_team, ref.robot_ids, strict=True)
+    ]
+    np.testing.assert_allclose(batch.robots[k, seen], ref.robots, rtol=RTOL, atol=ATOL)
+    np.testing.assert_array_equal(batch.robot_visible[k, seen], ref.robot_visible)
+    unseen = np.setdiff1d(np.arange(IDS.shape[0]), seen)
+    assert not batch.robot_visible[k, unseen].any()
+    assert not batch.robots[k, unseen].any()
+
+
+COUNTERS = ("frames", "stale_frames", "robot_resets", "ball_outliers", "ball_resets")
+
+
+def assert_counters_match(batch: BatchTracker, trackers: list[Tracker]) -> None:
+    for name in COUNTERS:
+        np.testing.assert_array_equal(
+            getattr(batch, name), [getattr(tr, name) for tr in trackers], err_msg=name
+        )
+
+
+def feed_scalar(trackers: list[Tracker], frame: Frame, fields: np.ndarray) -> None:
+    for k in fields:
+        if frame.present[k]:
+            trackers[k].update(frame.detection(k))
+
+
+def test_matches_scalar_trackers_frame_by_frame() -> None:
+    k_all = 5
+    frames = make_stream(0, k_all, 200)
+    batch = BatchTracker(None, k_all, IDS, TEAM)
+    trackers = [Tracker() for _ in range(k_all)]
+    every = np.arange(k_all)
+    for frame in frames:
+        with np.errstate(all="raise"):
+            batch.update(**frame.select(every))
+            world = batch.world_arrays(frame.t_query)
+        feed_scalar(trackers, frame, every)
+        assert world.robot_ids is batch.robot_ids and world.robots.shape == (k_all, 4, 6)
+        for k in range(k_all):
+            assert_field_matches(world, k, trackers[k], float(frame.t_query[k]))
+        assert_counters_match(batch, trackers)
+    # The stream exercised every path.
+    assert all(tr.stale_measurements == 0 for tr in trackers)
+    for name in ("stale_frames", "robot_resets", "ball_outliers", "ball_resets"):
+        assert getattr(batch, name).sum() > 0, name
+    assert (batch.ball_outliers > batch.ball_resets).any()  # single outliers dropped
+    assert (batch.frames < 200).all()
+
+
+def test_constant_velocity_ball_config_matches() -> None:
+    config = TrackerConfig(ball_friction_m_s2=0.0, robot_reset_distance_m=0.3)
+    frames = make_stream(1, 3, 120)
+    batch = BatchTracker(config, 3, IDS, TEAM)
+    trackers = [Tracker(config) for _ in range(3)]
+    every = np.arange(3)
+    for frame in frames:
+        batch.update(**frame.select(every))
+        feed_scalar(trackers, frame, every)
+        world = batch.world_arrays(frame.t_query)
+        for k in range(3):
+            assert_field_matches(world, k, trackers[k], float(frame.t_query[k]))
+    assert_counters_match(batch, trackers)
+
+
+def test_subset_updates_queries_and_reset() -> None:
+    k_all = 6
+    frames = make_stream(2, k_all, 200)
+    batch = BatchTracker(TrackerConfig(), k_all, IDS, TEAM)
+    trackers = [Tracker() for _ in range(k_all)]
+    rng = np.random.default_rng(3)
+    for i, frame in enumerate(frames):
+        fields = rng.permutation(k_all)[: rng.integers(0, k_all + 1)].astype(np.intp)
+        batch.update(**frame.select(fields), fields=fields)
+        feed_scalar(trackers, frame, fields)
+        if i == 100:
+            gone = np.array([4, 1], dtype=np.intp)
+            batch.reset(gone)
+            for k in gone:
+                trackers[k].reset()
+            assert (batch.frames[gone] == 0).all() and (batch.frames[[0, 2, 3, 5]] > 0).all()
+            empty = batch.world_arrays(frame.t_query[gone], fields=gone)
+            assert not empty.ball_visible.any() and not empty.robot_visible.any()
+            assert not empty.robots.any() and not empty.ball.any()
+        query = rng.permutation(k_all)[: rng.integers(1, k_all + 1)].astype(np.intp)
+        world = batch.world_arrays(frame.t_query[query], fields=query)
+        assert world.n_fields == query.shape[0]
+        for j, k in enumerate(query):
+            assert_field_matches(world, j, trackers[k], float(frame.t_query[k]))
+        assert_counters_match(batch, trackers)
+    batch.reset()
+    assert all(not getattr(batch, name).any() for name in COUNTERS)
+    world = batch.world_arrays(np.full(k_all, 1.0))
+    assert not world.robots.any() and not world.robot_visible.any()
+
+
+def test_field_view_and_never_seen_rows() -> None:
+    batch = BatchTracker(None, 2, IDS, TEAM)
+    seen = np.array([[True, False, False, True], [False] * 4])
+    batch.update(
+        t_capture=np.array([1.0, 1.0]),
+        present=np.array([True, True]),
+        ball_xy=np.array([[0.5, -0.5], [np.nan, np.nan]]),
+        ball_seen=np.array([True, False]),
+        robot_xy=np.ones((2, 4, 2)),
+        robot_yaw=np.full((2, 4), 0.3),
+        robot_seen=seen,
+    )
+    world = batch.world_arrays(np.array([1.01, 1.01]))
+    np.testing.assert_array_equal(world.robot_visible, seen)
+    np.testing.assert_array_equal(world.ball_visible, [True, False])
+    one = world.field(0)
+    assert one.robots.shape == (4, 6) and one.ball_visible
+    np.testing.assert_allclose(one.robots[0], [1.0, 1.0, 0.3, 0.0, 0.0, 0.0])
+    assert not world.robots[0, 1:3].any() and not world.robots[1].any()
+    assert (batch.frames == 1).all()
+    with pytest.raises(ValueError):
+        world.robot_ids[0] = 5  # shared, read-only
+
+
+@pytest.mark.parametrize(
+    ("ids", "team"),
+    [
+        ([0, 16], [BLUE, BLUE]),  # id above max_robot_id
+        ([-1, 0], [BLUE, BLUE]),
+        ([0, 0], [BLUE, BLUE]),  # repeated
+        ([1, 0], [BLUE, BLUE]),  # not by id
+        ([0, 1], [YELLOW, BLUE]),  # yellow before blue
+        ([0, 1], [BLUE, 2]),  # unknown team
+        ([0, 1], [BLUE]),  # shapes disagree
+        ([[0, 1]], [[BLUE, BLUE]]),
+        ([0.0, 1.0], [BLUE, BLUE]),  # not integers
+    ],
+)
+def test_rejects_bad_robot_rows(ids: list, team: list) -> None:
+    with pytest.raises(ValueError):
+        BatchTracker(None, 2, np.array(ids), np.array(team))
+
+
+def test_rejects_bad_fields_and_shapes() -> None:
+    with pytest.raises(ValueError):
+        BatchTracker(None, 0, IDS, TEAM)
+    batch = BatchTracker(None, 3, IDS, TEAM)
+    good = {
+        "t_capture": np.zeros(2),
+        "present": np.ones(2, bool),
+        "ball_xy": np.zeros((2, 2)),
+        "ball_seen": np.ones(2, bool),
+        "robot_xy": np.zeros((2, 4, 2)),
+        "robot_yaw": np.zeros((2, 4)),
+        "robot_seen": np.ones((2, 4), bool),
+    }
+    for fields in ([0, 3], [-1, 0], [1, 1], [[0, 1]], [0.0, 1.0], [True, False]):
+        with pytest.raises(ValueError):
+            batch.update(**good, fields=np.array(fields))
+        with pytest.raises(ValueError):
+            batch.world_arrays(np.zeros(2), fields=np.array(fields))
+        with pytest.raises(ValueError):
+            batch.reset(np.array(fields))
+    with pytest.raises(ValueError):  # leading axis K=3 meant, 2 given
+        batch.update(**good)
+    for name, value in good.items():
+        bad = dict(good, **{name: np.zeros((3,) + value.shape[1:], value.dtype)})
+        with pytest.raises(ValueError, match=name):
+            batch.update(**bad, fields=np.array([0, 2]))
+    with pytest.raises(ValueError):
+        batch.world_arrays(np.zeros(2))
+    assert not batch.frames.any()
+    batch.update(**good, fields=np.array([0, 2]))
+    np.testing.assert_array_equal(batch.frames, [1, 0, 1])
+    empty = np.zeros(0, dtype=np.intp)
+    batch.update(
+        np.zeros(0),
+        np.zeros(0, bool),
+        np.zeros((0, 2)),
+        np.zeros(0, bool),
+        np.zeros((0, 4, 2)),
+        np.zeros((0, 4)),
+        np.zeros((0, 4), bool),
+        fields=empty,
+    )
+    assert batch.world_arrays(np.zeros(0), fields=empty).robots.shape == (0, 4, 6)
