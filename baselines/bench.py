@@ -230,7 +230,9 @@ def bench_batch(repeats: int, fields: int = BATCH_FIELDS) -> list[Row]:
     frames = max(30, 7680 // fields)
     model = env.core.fields[0].model
     datas = [mujoco.MjData(model) for _ in range(fields)]
-    for d in datas:
+    for d, field in zip(datas, env.core.fields, strict=True):  # the fields' start states
+        d.qpos[:] = field.data.qpos
+        d.qvel[:] = field.data.qvel
         mujoco.mj_forward(model, d)
     sim, raw = 0.0, 0.0
     for _ in range(repeats):

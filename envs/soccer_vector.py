@@ -40,9 +40,10 @@ _STATUS = np.array(
 )
 _NOT_HERE = ("backend", "render_width")  # SSLSoccerEnv keywords without meaning here
 _SCAN_SLACK_M = 0.05
-"""Hull-to-ball gap (plus the ball's travel in one physics step and 6 m/s of a robot's)
-under which a field's end-of-frame contacts are scanned; a ball-robot contact of the last
-physics step is always within it."""
+"""A field's end-of-frame contacts (found at the last physics step's start) are scanned
+when some robot's hull is within this gap of the ball plus one physics step of travel of
+the ball and of a 6 m/s robot: a ball-robot contact then always passes the test, so the
+scan skips only fields that have none."""
 
 
 def _command_row(cmd: RobotCommand) -> tuple[int, ...]:
@@ -79,9 +80,10 @@ class SoccerVectorEnv(VectorEnv):
     ``possible_agents[j % n_agents]`` of field ``j // n_agents`` (:attr:`field_of`,
     :attr:`agent_of`, :meth:`index`). Every agent has the same spaces
     (``single_observation_space``, ``single_action_space``: :class:`SSLSoccerEnv`'s
-    per-agent ones; a ``ValueError`` if the agents' observation sizes ever differed). With
-    unequal teams both controlled the sizes agree but the teammate / opponent slots do
-    not: one shared policy then reads both layouts.
+    per-agent ones). The observation size is ``21 + 7 (n_blue + n_yellow - 1)`` (+ 6 with
+    a prior) for both teams (checked at construction: a ``ValueError`` if they differed);
+    with unequal teams both controlled the teammate / opponent slots differ, so one shared
+    policy reads two layouts.
 
     **Keywords.** Every keyword of :class:`SSLSoccerEnv` with its meaning and default
     (validated by it: a template ``SSLSoccerEnv`` is built from them and never stepped),
@@ -98,6 +100,12 @@ class SoccerVectorEnv(VectorEnv):
     the last ones are in ``infos["final_obs"]`` (object array, set where
     ``infos["_final_obs"]``). As :class:`envs.vector.DynamicKickVectorEnv`, the other
     ``infos`` entries are those of the step that ended the episode.
+
+    **Touches** follow :class:`~envs.ssl_soccer_v0.BallTouches`' per-frame path (what
+    SSLSoccerEnv does with the C loop): end-of-frame ball-robot contacts, the impact
+    inferred from the ball's velocity, the kicks. The impact test runs on arrays (NumPy's
+    ``hypot`` and a two-term dot product where BallTouches takes ``math.hypot`` and
+    ``np.dot``), which could only differ from it on a threshold within an ulp.
 
     **infos**: every key of SSLSoccerEnv's per-agent info as a ``(num_envs,)`` array
     (``reward_<term>`` float64, ``frame`` / ``goal`` / ``score_*`` int64, ``success`` /

@@ -4,11 +4,13 @@ A batched simulation core steps ``K`` fields, each with the same ``n`` robots, i
 :class:`BatchTracker` folds one camera frame per field into ``K`` sets of tracks with NumPy
 array arithmetic over all fields and robots at once (no Python loop over fields or robots
 in the per-frame path). The models, gates, resets, timeouts and the limit on extrapolation
-are those of :class:`host.tracker.Tracker`, term by term in the same float64 order, so that
-each field's numbers are the scalar tracker's (see the module docstring there): robots
-``(x, y, yaw, vx, vy, omega)`` with the block-diagonal covariance whose x and y blocks are
-equal (one copy kept), the ball ``(x, y, vx, vy)`` with friction in the mean prediction, a
-chi-square gate on the ball, the two-outlier ball reset, the robot reset distance.
+are those of :class:`host.tracker.Tracker`, term by term in the same float64 order (see the
+module docstring there): robots ``(x, y, yaw, vx, vy, omega)`` with the block-diagonal
+covariance whose x and y blocks are equal (one copy kept), the ball ``(x, y, vx, vy)`` with
+friction in the mean prediction, a chi-square gate on the ball, the two-outlier ball reset,
+the robot reset distance. Each field's robot numbers are the scalar tracker's bit for bit;
+the ball's agree to rounding (about 1e-14), because the ball's speed comes from
+``np.hypot`` where the scalar tracker uses ``math.hypot`` (they differ by an ulp at times).
 
 Differences from the scalar tracker, by design:
 
@@ -560,7 +562,7 @@ class BatchTracker:
         ball_visible = self._bseen[idx] & (t_now - t_meas <= cfg.ball_timeout_s)
 
         # A robot never seen has a zero state, which predicts to a zero row.
-        robot = self._robot[:, idx]
+        robot = self._robot[0:6, idx]
         t_state = self._robot_t[idx]
         tn = t_now[:, None]
         # fmin: the scalar tracker's (t_now if t_now <= t_to else t_to), NaN included.

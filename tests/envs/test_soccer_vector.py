@@ -3,6 +3,7 @@ errors, and a 6v6 random run."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from envs.core import SimConfig
+from envs.core import RandomizationConfig, SimConfig
 from envs.field_config import FieldConfig
 from envs.soccer_vector import SoccerVectorEnv
 from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, parallel_env
@@ -44,7 +45,13 @@ def _chase(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def _compare(
-    scenario: str, n_fields: int, frames: int, plan: dict, seed: int = 10, **kwargs
+    scenario: str,
+    n_fields: int,
+    frames: int,
+    plan: dict,
+    seed: int = 10,
+    sim_config: SimConfig = EXACT,
+    **kwargs,
 ) -> dict[str, set]:
     """Step SoccerVectorEnv and one SSLSoccerEnv per field (seeded seed + i) side by side
     with the same actions; assert equal observations, rewards, terminations, truncations
@@ -53,9 +60,10 @@ def _compare(
     ``plan[frame]``: ``(field, ball_xy, ball_velocity, robots, hold)`` placements before
     that frame's step; ``hold``: ``(agent, action, frames)`` forced on that field.
     """
-    v = SoccerVectorEnv(scenario, n_fields, sim_config=EXACT, **kwargs)
+    v = SoccerVectorEnv(scenario, n_fields, sim_config=sim_config, **kwargs)
     scalars = [
-        parallel_env(scenario, sim_config=EXACT, backend="c", **kwargs) for _ in range(n_fields)
+        parallel_env(scenario, sim_config=sim_config, backend="c", **kwargs)
+        for _ in range(n_fields)
     ]
     m = v.n_agents
     agents = v.possible_agents
@@ -161,6 +169,13 @@ def test_throw_in_with_scripted_defenders_matches_the_scalar_env() -> None:
 def test_prior_and_driven_team_match_the_scalar_env() -> None:
     """Blue learns a residual over go_to_ball; yellow is the scripted open-play team."""
     _compare("open_play", 2, 60, {}, n_blue=2, n_yellow=2, controlled=("blue",), prior="go_to_ball")
+
+
+def test_domain_randomisation_draws_as_the_scalar_env() -> None:
+    """Layout, then randomisation, from each field's generator; again at the autoreset."""
+    cfg = dataclasses.replace(EXACT, randomization=RandomizationConfig.typical())
+    seen = _compare("open_play", 2, 90, {}, sim_config=cfg, n_blue=2, n_yellow=2, max_frames=40)
+    assert seen["reset"] == {0, 1}
 
 
 # ---------------------------------------------------------------------------- conventions

@@ -107,6 +107,21 @@ def test_bind_shares_memory_without_copies(backend):
         fw.wheel_force = force  # replace buffers through bind() only
 
 
+def test_bind_command_buffer_is_what_receive_reads():
+    fw = Firmware(2, backend="c")
+    rows = np.zeros((2, 8), dtype=np.int32)
+    fw.bind(command=rows)
+    rows[1] = [1, 1000, 0, 0, 0, 0, 0, 0]  # robot 1: 1 m/s forward; robot 0: no command
+    fw.receive_staged()
+    assert np.all(fw.commanded_wheel_speed[0] == 0) and np.any(fw.commanded_wheel_speed[1] != 0)
+    fw.stage_commands([cmd(speed=500), None])  # stage_commands writes into the bound rows
+    assert rows[0, :2].tolist() == [1, 500] and rows[1, 0] == 0
+    with pytest.raises(ValueError, match="command"):
+        fw.bind(command=np.zeros((2, 8), dtype=np.int64))
+    with pytest.raises(ValueError, match="command"):
+        fw.bind(command=np.zeros((3, 8), dtype=np.int32))
+
+
 def test_bind_validation():
     fw = Firmware(2, backend="numpy")
     good = np.zeros((2, 4))

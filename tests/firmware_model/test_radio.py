@@ -238,3 +238,63 @@ def test_extreme_transition_probabilities() -> None:
     for i in range(20):
         ch.transmit(bytes(71), i * DT)
     assert ch.state == 0 and abs(ch.bits_flipped / (20 * 568) - 0.5) < 0.05
+
+
+# ---------------------------------------------------------------------- BatchRadio
+
+
+def test_batch_radio_matches_the_channel_statistics() -> None:
+    """Loss, flips per frame and delay of BatchRadio against RadioChannel (same figures)."""
+    from firmware_model.radio import BatchRadio
+
+    cfg = radio_preset("noisy")
+    n_frames, n_channels = 2000, 16
+    batch = BatchRadio(cfg, n_channels, np.random.default_rng(1))
+    delays, flips = [], 0
+    for i in range(n_frames):
+        t = np.full(n_channels, i * DT)
+        lost, arrival, flipped = batch.transmit(t, 568)
+        assert np.array_equal(np.isinf(arrival), lost)
+        delays += (arrival[~lost] - t[~lost]).tolist()
+        flips += sum(p.size for p in flipped.values())
+        assert all(not lost[j] for j in flipped)
+    total = n_frames * n_channels
+    assert batch.sent.sum() == total and flips == batch.bits_flipped.sum()
+    ref = RadioChannel(cfg, np.random.default_rng(2))
+    ref_delays = []
+    for i, f in enumerate(frames(total // 4)):
+        ref.transmit(f, i * DT)
+        ref_delays += [d.t_arrival_s - d.t_send_s for d in ref.receive_timed(math.inf)]
+    p = cfg.loss_probability
+    assert abs(batch.lost.sum() / total - p) < 5 * math.sqrt(p * (1 - p) / total)
+    delays = np.array(delays) * 1000.0
+    ref_delays = np.array(ref_delays) * 1000.0
+    assert delays.min() >= 0.0
+    assert abs(delays.mean() - ref_delays.mean()) < 0.05
+    assert abs(delays.std() - ref_delays.std()) < 0.05
+    # flips per kept frame: the same chain, so the same mean within sampling error
+    per_frame = flips / (total - batch.lost.sum())
+    ref_per_frame = ref.bits_flipped / (ref.sent - ref.lost)
+    assert abs(per_frame - ref_per_frame) < 0.25 * ref_per_frame
+
+
+def test_batch_radio_latency_per_channel_and_validation() -> None:
+    from firmware_model.radio import BatchRadio
+
+    cfg = dataclasses.replace(radio_preset("ideal"), jitter_ms=0.0)
+    batch = BatchRadio(cfg, 3, np.random.default_rng(0))
+    batch.set_latency(np.array([0, 2]), np.array([5.0, 12.0]))
+    lost, arrival, flips = batch.transmit(np.array([1.0, 1.0, 1.0]), 568)
+    assert not lost.any() and not flips
+    np.testing.assert_allclose(arrival, [1.005, 1.0, 1.012])
+    lost, arrival, _ = batch.transmit(np.array([2.0]), 568, channels=np.array([2]))
+    np.testing.assert_allclose(arrival, [2.012])
+    assert batch.sent.tolist() == [1, 1, 2]
+    batch.reset(np.array([2]))
+    assert batch.sent.tolist() == [1, 1, 0]
+    with pytest.raises(ValueError, match="latency_ms"):
+        batch.set_latency(np.array([0]), np.array([-1.0]))
+    with pytest.raises(ValueError, match="n_channels"):
+        BatchRadio(cfg, 0, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="Generator"):
+        BatchRadio(cfg, 2, None)  # type: ignore[arg-type]
