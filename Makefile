@@ -30,4 +30,4 @@ format: $(STAMP)
 	$(BIN)/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) build *.egg-info firmware_model/_build envs/_build
+	rm -rf $(VENV) build *.egg-info firmware_model/_build envs/_build host/_build

@@ -32,18 +32,41 @@ array per scalar (``x, y, vx, vy``, covariance ``a, b, c``, state time, last mea
 time, the pending outlier's ``x, y, t``, seen and pending flags); with only ``K`` elements
 each, NumPy's per-call cost dominates and flat arrays are the cheapest to operate on.
 
-Cost: the per-frame work is a fixed number of NumPy calls whatever ``K`` and ``n``; rare
-branches (new tracks, resets, outliers, NaN yaw) run only when some field needs them.
+Backends: ``"numpy"`` is the reference described above. Its per-frame work is a fixed
+number of NumPy calls whatever ``K`` and ``n`` (rare branches, such as new tracks, resets,
+outliers or NaN yaw, run only when some field needs them): about 140-250 µs per frame
+(update + world_arrays) for ``K`` = 16-64, almost all of it NumPy's per-call cost.
+``"c"`` (``host/csrc/tracker_batch.c`` through ctypes, built as the firmware's hot path
+is, see :mod:`host._native`) runs the same arithmetic field by field and robot by robot,
+term by term in the same float64 order, on the same state arrays (updated in place: the C
+code holds their addresses from construction on), with about 4 µs of Python per call; it
+reads the inputs through their strides (views are not copied). About 13 µs per frame for
+``K`` = 64, ``n`` = 1 and 30 µs for ``K`` = 64, ``n`` = 12 on the 2-core development VM.
+The two backends agree bit for bit on the robots, and on the ball wherever the C
+library's ``hypot`` is the one ``np.hypot`` calls (glibc's, on Linux; it gives the ball's
+speed and the kick check), else to an ulp or so on the ball. ``"auto"`` (the default)
+takes C when it compiles and falls back to NumPy with a :class:`RuntimeWarning`, as
+:class:`firmware_model.firmware.Firmware` does.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
+import struct
+import warnings
 
 import numpy as np
 
+from host import _native
+from host._native import FRAME_FIELDS, QUERY_FIELDS, TRACKER_POINTERS, TrackerBuildError
 from host.tracker import TrackerConfig
 from host.world import BLUE, YELLOW, BatchWorldArrays
+
+__all__ = ["BACKENDS", "BatchTracker"]
+
+BACKENDS = ("auto", "c", "numpy")
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -64,6 +87,9 @@ _XYW = np.array([0, 0, 1], dtype=np.intp)
 _BALL_FLOATS = ("_bx", "_by", "_bvx", "_bvy", "_ba", "_bb", "_bc", "_bt", "_btm")
 _PENDING_FLOATS = ("_pend_x", "_pend_y", "_pend_t")
 _BALL_FLAGS = ("_bseen", "_pend_valid")
+_COUNTERS = ("frames", "stale_frames", "robot_resets", "ball_outliers", "ball_resets")
+_F64 = np.dtype(np.float64)
+_BOOL = np.dtype(bool)
 
 
 def _ball_predict(
@@ -139,6 +165,8 @@ class BatchTracker:
         robot_resets: (K,) robot tracks restarted after a jump.
         ball_outliers: (K,) ball measurements rejected by the gate.
         ball_resets: (K,) ball tracks reset by two consistent outliers.
+
+    The counters are updated in place; read them, do not rebind them.
     """
 
     def __init__(
@@ -147,6 +175,7 @@ class BatchTracker:
         n_fields: int,
         robot_ids: np.ndarray,
         robot_team: np.ndarray,
+        backend: str = "auto",
     ) -> None:
         """Create ``n_fields`` empty sets of tracks.
 
@@ -156,11 +185,17 @@ class BatchTracker:
             robot_ids: (n,) wire ids of the robot rows, each in ``0..max_robot_id``.
             robot_team: (n,) :data:`host.world.BLUE` or :data:`host.world.YELLOW` per row;
                 the rows must list blue then yellow, each team by increasing id.
+            backend: ``"c"``, ``"numpy"`` or ``"auto"`` (C if it compiles, else NumPy with
+                a :class:`RuntimeWarning`); see the module docstring.
 
         Raises:
-            ValueError: a bad ``n_fields``, shapes that disagree, an id out of range, an
-                unknown team code, or rows out of order or repeated.
+            ValueError: a bad ``n_fields`` or ``backend``, shapes that disagree, an id out
+                of range, an unknown team code, or rows out of order or repeated.
+            host._native.TrackerBuildError: ``backend="c"`` and the C hot path cannot be
+                built.
         """
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.config = cfg = config if config is not None else TrackerConfig()
         if isinstance(n_fields, bool) or not isinstance(n_fields, int | np.integer):
             raise ValueError(f"n_fields must be an int, got {n_fields!r}")
@@ -231,6 +266,103 @@ class BatchTracker:
         self.robot_resets = np.zeros(k, dtype=np.int64)
         self.ball_outliers = np.zeros(k, dtype=np.int64)
         self.ball_resets = np.zeros(k, dtype=np.int64)
+        self._requested_backend = backend
+        self._backend = self._select_backend(backend)
+        if self._backend == "c":
+            self._bind()
+
+    def _select_backend(self, backend: str) -> str:
+        if backend == "numpy":
+            return "numpy"
+        try:
+            self._lib = _native.load()
+        except TrackerBuildError as exc:
+            if backend == "c":
+                raise
+            warnings.warn(
+                f"batch tracker C hot path unavailable, using the NumPy backend: {exc}",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return "numpy"
+        return "c"
+
+    def _bind(self) -> None:
+        """Fill the C struct: the filter constants and the state arrays' addresses.
+
+        The C backend updates those arrays in place, so this runs once, at construction
+        (the NumPy backend's full-batch path swaps in new arrays and never calls C).
+        """
+        cfg = self.config
+        st = self._struct = _native.TrackerStruct()
+        st.n_fields, st.n_robots = self.n_fields, self.n_robots
+        st.robot_r[:] = self._r2.ravel().tolist()
+        st.robot_q[:] = self._q2.ravel().tolist()
+        st.robot_init_rate_var[:] = self._init_yaw[10:12].ravel().tolist()
+        st.robot_init_yaw_var_no_yaw = float(self._init_no_yaw[7, 0, 0])
+        st.robot_timeout = float(cfg.robot_timeout_s)
+        st.robot_reset2 = float(cfg.robot_reset_distance_m**2)
+        st.robot_max_ext = float(cfg.robot_max_extrapolation_s)
+        st.ball_r = self._ball_r
+        st.ball_q = float(cfg.ball_accel_psd)
+        st.ball_decel = float(cfg.ball_friction_m_s2)
+        st.ball_init_var = self._ball_init_var
+        st.ball_timeout = float(cfg.ball_timeout_s)
+        st.ball_gate = float(cfg.ball_gate_chi2)
+        st.ball_window = float(cfg.ball_reset_window_s)
+        st.ball_max_speed = float(cfg.ball_max_speed_m_s)
+        st.ball_max_ext = float(cfg.ball_max_extrapolation_s)
+        st.tiny = _TINY
+        for name in TRACKER_POINTERS:
+            arr = getattr(self, name if name in _COUNTERS else "_" + name)
+            if not (arr.flags.c_contiguous and arr.flags.writeable):
+                raise RuntimeError(f"state array {name} is not C-contiguous and writable")
+            setattr(st, name, arr.ctypes.data)
+        # The per-call argument blocks (int64 members of tb_frame / tb_query), packed by
+        # one struct call each; the C calls are bound to the blocks' addresses.
+        self._frame = np.zeros(len(FRAME_FIELDS), dtype=np.int64)
+        self._query = np.zeros(len(QUERY_FIELDS), dtype=np.int64)
+        self._pack_frame = functools.partial(
+            struct.Struct(f"={len(FRAME_FIELDS)}q").pack_into, memoryview(self._frame).cast("B"), 0
+        )
+        self._pack_query = functools.partial(
+            struct.Struct(f"={len(QUERY_FIELDS)}q").pack_into, memoryview(self._query).cast("B"), 0
+        )
+        addr = ctypes.addressof(st)
+        self._c_update = functools.partial(self._lib.tb_update, addr, self._frame.ctypes.data)
+        self._c_world = functools.partial(self._lib.tb_world, addr, self._query.ctypes.data)
+
+    # The C bindings: ctypes objects holding addresses, rebuilt rather than copied.
+    _C_ATTRS = frozenset(
+        (
+            "_lib",
+            "_struct",
+            "_frame",
+            "_query",
+            "_pack_frame",
+            "_pack_query",
+            "_c_update",
+            "_c_world",
+        )
+    )
+
+    def __getstate__(self) -> dict:
+        """The state without the C bindings, so that a tracker pickles and deep-copies."""
+        return {k: v for k, v in vars(self).items() if k not in self._C_ATTRS}
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore :meth:`__getstate__`'s state; a C tracker binds its new arrays (or, built
+        with ``"auto"`` where C does not build now, goes on with NumPy: same state)."""
+        vars(self).update(state)
+        if self._backend == "c":
+            self._backend = self._select_backend(self._requested_backend)
+            if self._backend == "c":
+                self._bind()
+
+    @property
+    def backend(self) -> str:
+        """``"c"`` or ``"numpy"``: the backend in use."""
+        return self._backend
 
     # ------------------------------------------------------------------------------------
     # Helpers
@@ -243,7 +375,7 @@ class BatchTracker:
         f = np.asarray(fields)
         if f.ndim != 1 or (f.size and f.dtype.kind not in "iu"):
             raise ValueError("fields must be a 1-D integer index array")
-        f = f.astype(np.intp, copy=False)
+        f = np.ascontiguousarray(f, dtype=np.int64)  # the C backend reads it as int64
         m = f.shape[0]
         if m:
             if f.min() < 0 or f.max() >= self.n_fields:
@@ -253,7 +385,10 @@ class BatchTracker:
         return f, m
 
     @staticmethod
-    def _array(value: object, dtype: type, shape: tuple[int, ...], name: str) -> np.ndarray:
+    def _array(value: object, dtype: np.dtype, shape: tuple[int, ...], name: str) -> np.ndarray:
+        """``value`` as an array of ``dtype`` and ``shape`` (itself when it is one)."""
+        if value.__class__ is np.ndarray and value.dtype is dtype and value.shape == shape:
+            return value  # the common case, checked cheaply
         arr = np.asarray(value, dtype=dtype)
         if arr.shape != shape:
             raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
@@ -268,14 +403,8 @@ class BatchTracker:
         for name in _BALL_FLOATS + _PENDING_FLOATS + _BALL_FLAGS:
             getattr(self, name)[idx] = 0
         self._camera_t[idx] = np.nan
-        for counter in (
-            self.frames,
-            self.stale_frames,
-            self.robot_resets,
-            self.ball_outliers,
-            self.ball_resets,
-        ):
-            counter[idx] = 0
+        for name in _COUNTERS:
+            getattr(self, name)[idx] = 0
 
     # ------------------------------------------------------------------------------------
     # Updates
@@ -315,14 +444,37 @@ class BatchTracker:
         """
         idx, m = self._index(fields)
         n = self.n_robots
-        f64 = np.float64
+        f64, b8 = _F64, _BOOL
         t = self._array(t_capture, f64, (m,), "t_capture")
-        present = self._array(present, bool, (m,), "present")
+        present = self._array(present, b8, (m,), "present")
         ball_xy = self._array(ball_xy, f64, (m, 2), "ball_xy")
-        ball_seen = self._array(ball_seen, bool, (m,), "ball_seen")
+        ball_seen = self._array(ball_seen, b8, (m,), "ball_seen")
         robot_xy = self._array(robot_xy, f64, (m, n, 2), "robot_xy")
         robot_yaw = self._array(robot_yaw, f64, (m, n), "robot_yaw")
-        robot_seen = self._array(robot_seen, bool, (m, n), "robot_seen")
+        robot_seen = self._array(robot_seen, b8, (m, n), "robot_seen")
+        if self._backend == "c":
+            if m:
+                addr = _native.data_address
+                self._pack_frame(
+                    m,
+                    0 if fields is None else addr(idx),
+                    addr(t),
+                    *t.strides,
+                    addr(present),
+                    *present.strides,
+                    addr(ball_xy),
+                    *ball_xy.strides,
+                    addr(ball_seen),
+                    *ball_seen.strides,
+                    addr(robot_xy),
+                    *robot_xy.strides,
+                    addr(robot_yaw),
+                    *robot_yaw.strides,
+                    addr(robot_seen),
+                    *robot_seen.strides,
+                )
+                self._c_update()
+            return
 
         camera_t = self._camera_t[idx]
         stale = present & (t <= camera_t)
@@ -546,7 +698,35 @@ class BatchTracker:
         """
         cfg = self.config
         idx, m = self._index(fields)
-        t_now = self._array(t_now, np.float64, (m,), "t_now")
+        t_now = self._array(t_now, _F64, (m,), "t_now")
+        if self._backend == "c":
+            n = self.n_robots
+            ball = np.empty((m, 6))
+            ball_visible = np.empty(m, dtype=bool)
+            rows = np.empty((m, n, 6))
+            visible = np.empty((m, n), dtype=bool)
+            if m:
+                addr = _native.data_address
+                self._pack_query(
+                    m,
+                    0 if fields is None else addr(idx),
+                    addr(t_now),
+                    t_now.strides[0],
+                    addr(ball),
+                    addr(ball_visible),
+                    addr(rows),
+                    addr(visible),
+                )
+                self._c_world()
+            return BatchWorldArrays(
+                t=t_now.copy(),
+                ball=ball,
+                ball_visible=ball_visible,
+                robot_ids=self.robot_ids,
+                robot_team=self.robot_team,
+                robots=rows,
+                robot_visible=visible,
+            )
 
         t_meas = self._btm[idx]
         t_target = np.minimum(t_now, t_meas + cfg.ball_max_extrapolation_s)

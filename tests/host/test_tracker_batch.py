@@ -1,15 +1,34 @@
-"""The batched tracker against K scalar trackers fed the same frames."""
+"""The batched tracker against K scalar trackers fed the same frames, and its C backend
+against its NumPy backend."""
 
 from __future__ import annotations
 
+import copy
+import pickle
+import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from host import _native
 from host.tracker import Tracker, TrackerConfig
 from host.tracker_batch import BatchTracker
 from host.world import BLUE, YELLOW, BatchWorldArrays, Detection
+
+
+def _c_available() -> bool:
+    try:
+        _native.load()
+    except _native.TrackerBuildError:
+        return False
+    return True
+
+
+C_OK = _c_available()
+needs_c = pytest.mark.skipif(not C_OK, reason="no C build")
+BACKENDS = ["numpy", pytest.param("c", marks=needs_c)]
 
 DT = 1.0 / 60.0
 LATENCY = 0.045
@@ -169,10 +188,11 @@ def feed_scalar(trackers: list[Tracker], frame: Frame, fields: np.ndarray) -> No
             trackers[k].update(frame.detection(k))
 
 
-def test_matches_scalar_trackers_frame_by_frame() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_matches_scalar_trackers_frame_by_frame(backend: str) -> None:
     k_all = 5
     frames = make_stream(0, k_all, 200)
-    batch = BatchTracker(None, k_all, IDS, TEAM)
+    batch = BatchTracker(None, k_all, IDS, TEAM, backend=backend)
     trackers = [Tracker() for _ in range(k_all)]
     every = np.arange(k_all)
     for frame in frames:
@@ -192,10 +212,11 @@ def test_matches_scalar_trackers_frame_by_frame() -> None:
     assert (batch.frames < 200).all()
 
 
-def test_constant_velocity_ball_config_matches() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_constant_velocity_ball_config_matches(backend: str) -> None:
     config = TrackerConfig(ball_friction_m_s2=0.0, robot_reset_distance_m=0.3)
     frames = make_stream(1, 3, 120)
-    batch = BatchTracker(config, 3, IDS, TEAM)
+    batch = BatchTracker(config, 3, IDS, TEAM, backend=backend)
     trackers = [Tracker(config) for _ in range(3)]
     every = np.arange(3)
     for frame in frames:
@@ -207,10 +228,11 @@ def test_constant_velocity_ball_config_matches() -> None:
     assert_counters_match(batch, trackers)
 
 
-def test_subset_updates_queries_and_reset() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_subset_updates_queries_and_reset(backend: str) -> None:
     k_all = 6
     frames = make_stream(2, k_all, 200)
-    batch = BatchTracker(TrackerConfig(), k_all, IDS, TEAM)
+    batch = BatchTracker(TrackerConfig(), k_all, IDS, TEAM, backend=backend)
     trackers = [Tracker() for _ in range(k_all)]
     rng = np.random.default_rng(3)
     for i, frame in enumerate(frames):
@@ -238,8 +260,9 @@ def test_subset_updates_queries_and_reset() -> None:
     assert not world.robots.any() and not world.robot_visible.any()
 
 
-def test_field_view_and_never_seen_rows() -> None:
-    batch = BatchTracker(None, 2, IDS, TEAM)
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_field_view_and_never_seen_rows(backend: str) -> None:
+    batch = BatchTracker(None, 2, IDS, TEAM, backend=backend)
     seen = np.array([[True, False, False, True], [False] * 4])
     batch.update(
         t_capture=np.array([1.0, 1.0]),
@@ -281,10 +304,11 @@ def test_rejects_bad_robot_rows(ids: list, team: list) -> None:
         BatchTracker(None, 2, np.array(ids), np.array(team))
 
 
-def test_rejects_bad_fields_and_shapes() -> None:
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_rejects_bad_fields_and_shapes(backend: str) -> None:
     with pytest.raises(ValueError):
         BatchTracker(None, 0, IDS, TEAM)
-    batch = BatchTracker(None, 3, IDS, TEAM)
+    batch = BatchTracker(None, 3, IDS, TEAM, backend=backend)
     good = {
         "t_capture": np.zeros(2),
         "present": np.ones(2, bool),
@@ -324,3 +348,317 @@ def test_rejects_bad_fields_and_shapes() -> None:
         fields=empty,
     )
     assert batch.world_arrays(np.zeros(0), fields=empty).robots.shape == (0, 4, 6)
+
+
+# ---------------------------------------------------------------------- C against NumPy
+
+ROWS_IDS = np.array([0, 1, 2, 3, 4, 5, 0, 1, 2, 3, 4, 5], dtype=np.int64)
+ROWS_TEAM = np.array([BLUE] * 6 + [YELLOW] * 6, dtype=np.int8)
+# State compared bit for bit, and the ball's mean (the one place np.hypot enters), compared
+# to rounding: equal here where NumPy and the C library share libm's hypot.
+EXACT_STATE = (
+    "_robot",
+    "_robot_t",
+    "_robot_seen",
+    "_ba",
+    "_bb",
+    "_bc",
+    "_bt",
+    "_btm",
+    "_pend_x",
+    "_pend_y",
+    "_pend_t",
+    "_bseen",
+    "_pend_valid",
+    "_camera_t",
+    *COUNTERS,
+)
+BALL_MEAN = ("_bx", "_by", "_bvx", "_bvy")
+BALL_RTOL, BALL_ATOL = 1e-12, 1e-12
+
+
+def random_frames(rng: np.random.Generator, k_all: int, n_frames: int) -> list[dict]:
+    """A long stream of update arguments for ``k_all`` fields of 12 robots, events at
+    random: kicks, balls stopping dead, single outliers, teleports, missed and stale frames,
+    clock jumps past the timeouts, missed detections, NaN yaw; unseen values are NaN.
+
+    Each frame also carries ``t_query`` and, as ``views``, the same arguments as strided
+    views into packed arrays (the batched vision model's layout).
+    """
+    n = ROWS_IDS.shape[0]
+    pos = rng.uniform(-3.0, 3.0, (k_all, n, 2))
+    vel = rng.uniform(-1.5, 1.5, (k_all, n, 2))
+    yaw = rng.uniform(-np.pi, np.pi, (k_all, n))
+    omega = rng.uniform(-6.0, 6.0, (k_all, n))
+    ball = rng.uniform(-2.0, 2.0, (k_all, 2))
+    ball_v = rng.uniform(-2.0, 2.0, (k_all, 2))
+    clock = rng.uniform(0.0, 5.0, k_all)
+    last_t = np.full(k_all, np.nan)
+    frames = []
+    for _ in range(n_frames):
+        clock += DT + np.where(rng.random(k_all) < 0.01, rng.uniform(0.1, 0.6, k_all), 0.0)
+        vel += rng.normal(0.0, 0.05, vel.shape)
+        pos += vel * DT
+        yaw = (yaw + omega * DT + np.pi) % (2 * np.pi) - np.pi
+        ball_v *= 0.995
+        ball_v[rng.random(k_all) < 0.01] = 0.0  # stops dead: a resting ball's prediction
+        kick = rng.random(k_all) < 0.02
+        ang = rng.uniform(-np.pi, np.pi, k_all)
+        ball_v[kick] = (rng.uniform(2.0, 8.0, k_all) * [np.cos(ang), np.sin(ang)]).T[kick]
+        ball += ball_v * DT
+        pos[rng.random((k_all, n)) < 0.003] += rng.uniform(-2.0, 2.0, 2)  # teleports
+        present = rng.random(k_all) > 0.1
+        ball_seen = rng.random(k_all) > 0.1
+        robot_seen = rng.random((k_all, n)) > 0.1
+        ball_xy = ball + rng.normal(0.0, 0.001, ball.shape)
+        ball_xy[rng.random(k_all) < 0.03] += rng.uniform(-0.6, 0.6, 2)  # outliers
+        robot_xy = pos + rng.normal(0.0, 0.0013, pos.shape)
+        robot_yaw = (yaw + rng.normal(0.0, 0.01, yaw.shape) + np.pi) % (2 * np.pi) - np.pi
+        robot_yaw[rng.random(yaw.shape) < 0.05] = np.nan
+        t_cap = clock.copy()
+        stale = (rng.random(k_all) < 0.03) & ~np.isnan(last_t)
+        t_cap[stale] = last_t[stale] - np.where(rng.random(k_all) < 0.5, 0.0, DT)[stale]
+        last_t = np.where(present & ~stale, t_cap, last_t)
+        ball_xy[~ball_seen] = np.nan
+        robot_xy[~robot_seen] = np.nan
+        robot_yaw[~robot_seen] = np.nan
+        # Packed as envs.vision_batch does: times (K, 3), meas (K, 1+n, 3), seen (K, 1+n).
+        times = np.stack([t_cap, t_cap, t_cap], axis=1)
+        meas = np.concatenate(
+            [
+                np.concatenate([ball_xy, np.zeros((k_all, 1))], axis=1)[:, None],
+                np.concatenate([robot_xy, robot_yaw[..., None]], axis=2),
+            ],
+            axis=1,
+        )
+        seen = np.concatenate([ball_seen[:, None], robot_seen], axis=1)
+        args = {
+            "t_capture": t_cap,
+            "present": present,
+            "ball_xy": ball_xy,
+            "ball_seen": ball_seen,
+            "robot_xy": robot_xy,
+            "robot_yaw": robot_yaw,
+            "robot_seen": robot_seen,
+        }
+        views = {
+            "t_capture": times[:, 0],
+            "present": present,
+            "ball_xy": meas[:, 0, :2],
+            "ball_seen": seen[:, 0],
+            "robot_xy": meas[:, 1:, :2],
+            "robot_yaw": meas[:, 1:, 2],
+            "robot_seen": seen[:, 1:],
+        }
+        t_query = clock + rng.choice([LATENCY, -0.02, 0.0, 0.4], k_all)
+        frames.append({"args": args, "views": views, "t_query": t_query})
+    return frames
+
+
+def assert_same_state(c: BatchTracker, ref: BatchTracker) -> None:
+    for name in EXACT_STATE:
+        np.testing.assert_array_equal(getattr(c, name), getattr(ref, name), err_msg=name)
+    for name in BALL_MEAN:
+        np.testing.assert_allclose(
+            getattr(c, name), getattr(ref, name), rtol=BALL_RTOL, atol=BALL_ATOL, err_msg=name
+        )
+
+
+def assert_same_world(c: BatchWorldArrays, ref: BatchWorldArrays) -> None:
+    for name in ("t", "ball_visible", "robots", "robot_visible"):
+        got, want = getattr(c, name), getattr(ref, name)
+        assert got.dtype == want.dtype and got.shape == want.shape, name
+        np.testing.assert_array_equal(got, want, err_msg=name)
+    assert c.ball.shape == ref.ball.shape and c.ball.dtype == ref.ball.dtype
+    np.testing.assert_allclose(c.ball, ref.ball, rtol=BALL_RTOL, atol=BALL_ATOL)
+    assert not c.ball[:, [2, 5]].any()
+    assert c.robot_ids is ref.robot_ids or (c.robot_ids == ref.robot_ids).all()
+
+
+def take(args: dict[str, np.ndarray], fields: np.ndarray | None) -> dict[str, np.ndarray]:
+    return args if fields is None else {k: v[fields] for k, v in args.items()}
+
+
+@needs_c
+@pytest.mark.parametrize(
+    "config",
+    [
+        TrackerConfig(),
+        TrackerConfig(
+            ball_friction_m_s2=0.0,
+            ball_gate_chi2=6.0,
+            ball_reset_window_s=0.2,
+            robot_timeout_s=0.05,
+            robot_reset_distance_m=0.2,
+            ball_max_extrapolation_s=0.1,
+        ),
+    ],
+    ids=["default", "odd"],
+)
+def test_c_matches_numpy_on_long_random_streams(config: TrackerConfig) -> None:
+    k_all, n_frames = 9, 1500
+    rng = np.random.default_rng(7)
+    frames = random_frames(rng, k_all, n_frames)
+    c = BatchTracker(config, k_all, ROWS_IDS, ROWS_TEAM, backend="c")
+    ref = BatchTracker(config, k_all, ROWS_IDS, ROWS_TEAM, backend="numpy")
+    assert (c.backend, ref.backend) == ("c", "numpy")
+    state_ids = {name: id(getattr(c, name)) for name in EXACT_STATE + BALL_MEAN}
+    for frame in frames:
+        u = rng.random()
+        fields = None if u < 0.6 else rng.permutation(k_all)[: rng.integers(0, k_all + 1)]
+        # The C tracker reads strided views half the time; the reference gets copies.
+        source = frame["views"] if rng.random() < 0.5 else frame["args"]
+        c.update(**take(source, fields), fields=fields)
+        ref.update(**take(frame["args"], fields), fields=fields)
+        assert_same_state(c, ref)
+        query = None if rng.random() < 0.6 else rng.permutation(k_all)[: rng.integers(0, k_all)]
+        t_query = frame["t_query"] if query is None else frame["t_query"][query]
+        assert_same_world(c.world_arrays(t_query, query), ref.world_arrays(t_query, query))
+        if rng.random() < 0.01:
+            gone = rng.permutation(k_all)[: rng.integers(1, 3)]
+            c.reset(gone)
+            ref.reset(gone)
+    assert_same_state(c, ref)
+    # The C backend works on the arrays it was built with; the stream hit every path.
+    assert state_ids == {name: id(getattr(c, name)) for name in EXACT_STATE + BALL_MEAN}
+    for name in ("stale_frames", "robot_resets", "ball_outliers", "ball_resets"):
+        assert getattr(ref, name).sum() > 0, name
+    assert (ref.ball_outliers > ref.ball_resets).any()
+
+
+@needs_c
+def test_c_reads_strided_and_converted_inputs() -> None:
+    """Views, negative strides, broadcast rows and non-float64 inputs give what contiguous
+    float64 copies give."""
+    rng = np.random.default_rng(11)
+    k_all = 4
+    frames = random_frames(rng, k_all, 60)
+    c = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="c")
+    ref = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="numpy")
+    rev = np.arange(k_all)[::-1].copy()
+    for i, frame in enumerate(frames):
+        args = frame["args"]
+        if i % 3 == 0:  # reversed fields through negative strides, a strided index
+            odd = {k: v[::-1] for k, v in args.items()}
+            c.update(**odd, fields=np.repeat(rev, 2)[::2])
+            ref.update(**{k: np.ascontiguousarray(v) for k, v in odd.items()}, fields=rev)
+        elif i % 3 == 1:  # lists, float32 times, int flags, a broadcast flag
+            odd = dict(args)
+            odd["present"] = args["present"].astype(np.int64)
+            odd["robot_seen"] = np.broadcast_to(args["robot_seen"][:1], args["robot_seen"].shape)
+            odd["ball_xy"] = args["ball_xy"].tolist()
+            c.update(**odd)
+            ref.update(**{k: np.array(v) for k, v in odd.items()})
+        else:
+            c.update(**frame["views"])
+            ref.update(**args)
+        assert_same_state(c, ref)
+        t_query = frame["t_query"]
+        assert_same_world(c.world_arrays(t_query), ref.world_arrays(t_query))
+        assert_same_world(  # field rev[j] = K - 1 - j at t_query[::-1][j]
+            c.world_arrays(t_query[::-1], fields=np.repeat(rev, 2)[::2]),
+            ref.world_arrays(t_query[::-1].copy(), fields=rev),
+        )
+
+
+def test_backend_selection_and_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
+    with pytest.raises(ValueError, match="backend"):
+        BatchTracker(None, 2, IDS, TEAM, backend="fortran")
+
+    def broken() -> None:
+        raise _native.TrackerBuildError("no compiler here")
+
+    monkeypatch.setattr(_native, "load", broken)
+    with pytest.warns(RuntimeWarning, match="NumPy backend"):
+        fallback = BatchTracker(None, 3, IDS, TEAM, backend="auto")
+    assert fallback.backend == "numpy"
+    with pytest.raises(_native.TrackerBuildError):
+        BatchTracker(None, 3, IDS, TEAM, backend="c")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ref = BatchTracker(None, 3, IDS, TEAM, backend="numpy")
+    # The fallback is the NumPy backend: the same numbers as the scalar trackers.
+    trackers = [Tracker() for _ in range(3)]
+    every = np.arange(3)
+    for frame in make_stream(4, 3, 120):
+        fallback.update(**frame.select(every))
+        ref.update(**frame.select(every))
+        feed_scalar(trackers, frame, every)
+        world = fallback.world_arrays(frame.t_query)
+        for k in range(3):
+            assert_field_matches(world, k, trackers[k], float(frame.t_query[k]))
+        np.testing.assert_array_equal(world.robots, ref.world_arrays(frame.t_query).robots)
+    assert_counters_match(fallback, trackers)
+
+
+@needs_c
+def test_auto_picks_c_and_the_build_is_cached(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert BatchTracker(None, 2, IDS, TEAM).backend == "c"
+    path = _native.library_path()
+    assert path.is_file() and _native._digest(_native._compiler()) in path.name
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    user_cache = tmp_path / "cache"
+    monkeypatch.setattr(_native, "_cache_dirs", lambda: [blocked / "_build", user_cache])
+    target = _native.library_path()
+    assert target.parent == user_cache and not target.exists()
+    _native._build(target)
+    assert target.is_file() and list(user_cache.iterdir()) == [target]  # no temp files left
+    monkeypatch.setattr(_native, "CFLAGS", (*_native.CFLAGS, "-DFLAGS_CHANGED"))
+    assert _native.library_path().name != target.name  # flags are part of the key
+
+
+def test_data_address_matches_ctypes() -> None:
+    base = np.arange(60.0).reshape(3, 4, 5)
+    for a in (base, base[1:, ::2, 1], base.T, base[::-1], np.zeros(0), np.ones(3, bool)):
+        assert _native.data_address(a) == a.ctypes.data
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_copies_and_pickles_run_on_their_own(backend: str) -> None:
+    k_all = 3
+    frames = random_frames(np.random.default_rng(5), k_all, 80)
+    batch = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend=backend)
+    for frame in frames[:40]:
+        batch.update(**frame["args"])
+    twins = [copy.deepcopy(batch), pickle.loads(pickle.dumps(batch))]
+    for twin in twins:
+        assert twin.backend == backend and not np.shares_memory(twin._robot, batch._robot)
+    for frame in frames[40:]:
+        for tracker in (batch, *twins):
+            tracker.update(**frame["args"])
+        world = batch.world_arrays(frame["t_query"])
+        for twin in twins:
+            assert_same_world(twin.world_arrays(frame["t_query"]), world)
+            assert_same_state(twin, batch)
+    batch.reset()
+    assert twins[0].frames.all()  # the copies have their own state
+
+
+@needs_c
+def test_unpickling_where_c_does_not_build(monkeypatch: pytest.MonkeyPatch) -> None:
+    frames = random_frames(np.random.default_rng(6), 2, 60)
+    auto = BatchTracker(None, 2, ROWS_IDS, ROWS_TEAM)
+    forced = BatchTracker(None, 2, ROWS_IDS, ROWS_TEAM, backend="c")
+    for frame in frames[:30]:
+        auto.update(**frame["args"])
+    blobs = pickle.dumps(auto), pickle.dumps(forced)
+
+    def broken() -> None:
+        raise _native.TrackerBuildError("no compiler here")
+
+    monkeypatch.setattr(_native, "load", broken)
+    with pytest.raises(_native.TrackerBuildError):
+        pickle.loads(blobs[1])
+    with pytest.warns(RuntimeWarning, match="NumPy backend"):
+        moved = pickle.loads(blobs[0])
+    assert moved.backend == "numpy"  # the shared state layout: NumPy goes on from C's state
+    for frame in frames[30:]:
+        auto.update(**frame["args"])
+        moved.update(**frame["args"])
+        assert_same_world(moved.world_arrays(frame["t_query"]), auto.world_arrays(frame["t_query"]))
+    assert_same_state(moved, auto)
