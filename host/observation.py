@@ -35,7 +35,9 @@ by their index in the world (never re-sorted by distance), so ``teammate_0`` is 
 same robot.
 
 :func:`build_observations_batch` builds the same observations for ``K`` fields of one layout
-at once (a batched core's fields), equal to :func:`build_observations` field by field.
+at once (a batched core's fields), equal to :func:`build_observations` field by field; it
+runs in C (``csrc/observation_batch.c``, loaded by :mod:`host._obs_native`) where that
+compiles and in NumPy otherwise (``backend=``, :func:`batch_backend`).
 
 Mirroring the field across its long axis (y -> -y, yaw -> -yaw) flips the sign of exactly
 the entries :attr:`ObservationSpec.lateral` marks; a test checks this.
@@ -43,14 +45,18 @@ the entries :attr:`ObservationSpec.lateral` marks; a test checks this.
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from firmware_model._native import NativeBuildError
+from host import _obs_native
 from host.action import ACTION_LATERAL, ACTION_SIZE
-from host.world import BLUE, BatchWorldArrays, WorldArrays
+from host.world import BALL_COLUMNS, BLUE, ROBOT_COLUMNS, BatchWorldArrays, WorldArrays
 
 POS_SCALE_M = 4.5
 VEL_SCALE_M_S = 4.0
@@ -420,19 +426,216 @@ def _fixed_batch(
     out[..., 13] = world.ball_visible[:, None]
 
 
+BACKENDS = ("auto", "c", "numpy")
+"""Backends of :func:`build_observations_batch`."""
+
+# (robot columns, ball columns, fixed blocks, slot block, prior block) as the C header has them
+_C_CONSTANTS = (len(ROBOT_COLUMNS), len(BALL_COLUMNS), _N_FIXED, OTHER_SIZE, ACTION_SIZE)
+_kernel_state: tuple | None = None  # (obs_batch or None, load error or None), on first use
+_kernel_warned = False
+_BOOL = np.dtype(np.bool_)
+_I64 = np.dtype(np.int64)
+_ROBOT_COLUMNS = len(ROBOT_COLUMNS)
+_BALL_COLUMNS = len(BALL_COLUMNS)
+_buffer = ctypes.c_char.from_buffer
+_address = ctypes.addressof
+
+
+def _kernel(backend: str):
+    """The C ``obs_batch`` for ``backend``, or None for the NumPy reference (``"auto"`` warns
+    once per process when the C path cannot be built)."""
+    global _kernel_state, _kernel_warned
+    if backend == "numpy":
+        return None
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if _kernel_state is None:
+        try:
+            _kernel_state = (_obs_native.load(_C_CONSTANTS).obs_batch, None)
+        except NativeBuildError as exc:
+            _kernel_state = (None, exc)
+    fn, error = _kernel_state
+    if fn is None:
+        if backend == "c":
+            raise NativeBuildError(f"observation C hot path unavailable: {error}") from error
+        if not _kernel_warned:
+            _kernel_warned = True
+            warnings.warn(
+                f"observation C hot path unavailable, using the NumPy backend: {error}",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+    return fn
+
+
+def batch_backend(backend: str = "auto") -> str:
+    """The backend :func:`build_observations_batch` runs for ``backend``: ``"c"`` or
+    ``"numpy"``.
+
+    Raises:
+        ValueError: an unknown backend.
+        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
+    """
+    return "numpy" if _kernel(backend) is None else "c"
+
+
+@dataclass(frozen=True)
+class _NativePlan:
+    """The C layout of one (team column, agents, spec, n) and what it points into."""
+
+    layout: _obs_native.Layout
+    address: int  # of layout
+    arrays: tuple[np.ndarray, ...]  # agents, sign, slots: kept alive for the layout
+    spec: ObservationSpec  # kept alive: the cache is keyed by its id
+    k: int
+    size: int
+
+
+_PLANS: dict[tuple, _NativePlan] = {}
+_PLANS_MAX = 256
+
+
+def _native_plan(codes: tuple, agents: tuple, spec: ObservationSpec, n: int) -> _NativePlan:
+    """The C layout of :func:`build_observations_batch` for these inputs. Raises (and caches
+    nothing) where :func:`_batch_numpy` raises (its own error is then the one reported), and
+    where the team column does not match the robots' rows."""
+    for row in agents:
+        if not -n <= row < n:
+            raise IndexError(f"agent row {row} out of range for {n} robots")
+    index = _batch_index(codes, agents, spec.n_team, spec.n_opp)
+    if len(codes) != n:
+        raise ValueError(f"{len(codes)} team codes for {n} robot rows")
+    k = len(agents)
+    n_other = spec.n_team + spec.n_opp
+    rows = np.ascontiguousarray(np.where(index.agents < 0, index.agents + n, index.agents))
+    slots = index.slots
+    if index.empty is not None:
+        slots = np.where(index.empty[:, ::OTHER_SIZE], -1, slots)
+    slots = np.ascontiguousarray(slots, dtype=np.int64).reshape(k, n_other)
+    sign = np.ascontiguousarray(index.sign, dtype=np.float64)
+    layout = _obs_native.Layout(
+        k=k,
+        n=n,
+        n_other=n_other,
+        size=spec.size,
+        prior=int(spec.prior),
+        half_length=spec.half_length_m,
+        half_width=spec.half_width_m,
+        pos_scale=POS_SCALE_M,
+        vel_scale=VEL_SCALE_M_S,
+        omega_scale=OMEGA_SCALE_RAD_S,
+        height_scale=HEIGHT_SCALE_M,
+        agents=rows.ctypes.data,
+        sign=sign.ctypes.data,
+        slots=slots.ctypes.data,
+    )
+    plan = _NativePlan(layout, ctypes.addressof(layout), (rows, sign, slots), spec, k, spec.size)
+    if len(_PLANS) >= _PLANS_MAX:
+        _PLANS.clear()
+    # keyed by the spec's identity (hashing a dataclass costs more than the C call); the plan
+    # holds the spec, so that id is not reused while the entry lives
+    _PLANS[(codes, agents, id(spec), n)] = plan
+    return plan
+
+
+def _pointer(a: np.ndarray) -> int:
+    """Data address of a C-contiguous array (``from_buffer`` is the fast way; read-only and
+    empty arrays take ``ndarray.ctypes``)."""
+    try:
+        return _address(_buffer(a))
+    except (TypeError, ValueError, BufferError):
+        return a.ctypes.data
+
+
+def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | None:
+    """:func:`build_observations_batch` through the C kernel; None where the inputs are not
+    of the documented kinds or raise (the NumPy reference then answers, or raises)."""
+    robots = world.robots
+    robot_visible = world.robot_visible
+    ball = world.ball
+    ball_visible = world.ball_visible
+    shape = robots.shape
+    if (
+        len(shape) != 3
+        or shape[2] != _ROBOT_COLUMNS
+        or robot_visible.shape != shape[:2]
+        or ball.shape != (shape[0], _BALL_COLUMNS)
+        or ball_visible.shape != shape[:1]
+        or robot_visible.dtype != _BOOL
+        or ball_visible.dtype != _BOOL
+    ):
+        return None
+    n_fields, n = shape[0], shape[1]
+    if type(agents) is not np.ndarray or agents.dtype != _I64:
+        agents = np.asarray(agents, dtype=np.int64)
+    if agents.ndim != 1:
+        return None
+    rows = tuple(agents.tolist())
+    codes = tuple(world.robot_team.tolist())
+    plan = _PLANS.get((codes, rows, id(spec), n))
+    if plan is None:
+        try:
+            plan = _native_plan(codes, rows, spec, n)
+        except (ValueError, IndexError):
+            return None
+    k = plan.k
+    if spec.prior:
+        if priors is None:
+            raise ValueError("this observation spec has a prior block: pass priors")
+        priors = np.ascontiguousarray(priors, dtype=np.float64).reshape(n_fields, k, ACTION_SIZE)
+    elif priors is not None:
+        raise ValueError("priors given but the observation spec has no prior block")
+    if targets is not None:
+        targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(n_fields, k, 2)
+    robots = np.ascontiguousarray(robots, dtype=np.float64)
+    ball = np.ascontiguousarray(ball, dtype=np.float64)
+    robot_visible = np.ascontiguousarray(robot_visible)
+    ball_visible = np.ascontiguousarray(ball_visible)
+    out = np.empty((n_fields, k, plan.size), dtype=np.float32)
+    try:
+        pointers = (
+            _address(_buffer(robots)),
+            _address(_buffer(robot_visible)),
+            _address(_buffer(ball)),
+            _address(_buffer(ball_visible)),
+            None if targets is None else _address(_buffer(targets)),
+            None if priors is None else _address(_buffer(priors)),
+            _address(_buffer(out)),
+        )
+    except (TypeError, ValueError, BufferError):  # read-only or empty arrays
+        pointers = tuple(
+            None if a is None else _pointer(a)
+            for a in (robots, robot_visible, ball, ball_visible, targets, priors, out)
+        )
+    kernel(plan.address, n_fields, *pointers)
+    return out
+
+
 def build_observations_batch(
     world: BatchWorldArrays,
     agents: np.ndarray,
     spec: ObservationSpec,
     targets: np.ndarray | None = None,
     priors: np.ndarray | None = None,
+    backend: str = "auto",
 ) -> np.ndarray:
     """:func:`build_observations` of the same agents in each of ``K`` fields at once.
 
     ``out[f]`` equals ``build_observations(world.field(f), agents, spec, targets[f],
     priors[f])`` bit for bit: the same float64 operations entry by entry, cast to float32
-    once. The index arrays of the teammate and opponent slots are cached per (team column,
-    agents, slot counts).
+    once. The index arrays of the teammate and opponent slots (and the C layout) are cached
+    per (team column, agents, spec).
+
+    Two backends run that arithmetic: ``"c"`` (``csrc/observation_batch.c`` through ctypes;
+    about 4 µs of call overhead on top of the arithmetic) and ``"numpy"`` (the reference);
+    ``"auto"`` takes C when it compiles and otherwise NumPy, with one :class:`RuntimeWarning`
+    per process. The C backend calls libm's ``cos``, ``sin`` and ``hypot``, which are what
+    ``math.cos`` / ``math.sin`` and NumPy's float64 ``np.cos``, ``np.sin`` and ``np.hypot``
+    call (measured equal over millions of inputs; the scalar builder already relies on it;
+    ``math.hypot`` is Python's own and is used by neither), so the backends agree bit for
+    bit, with no ulp tolerance; the tests check it over many random worlds. Inputs that are
+    not of the documented kinds (visibility not boolean, a team column of another length
+    than the robots) and calls that raise go to the NumPy reference whatever the backend.
 
     Args:
         world: the fields' worlds (arrays form); robots blue first, the same in every field.
@@ -440,14 +643,36 @@ def build_observations_batch(
         spec: the layout, as for :func:`build_observations`.
         targets: (K, k, 2) field-frame target points (defaults to the attacked goal's centre).
         priors: (K, k, 6) prior commands as normalised actions; required iff ``spec.prior``.
+        backend: ``"auto"``, ``"c"`` or ``"numpy"``.
 
     Returns:
         (K, k, spec.size) float32.
 
     Raises:
         IndexError: an agent row out of range.
-        ValueError: as :func:`build_observations` (team sizes, prior block).
+        ValueError: as :func:`build_observations` (team sizes, prior block); an unknown
+            backend.
+        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
     """
+    if backend == "auto" and _kernel_state is not None and _kernel_state[0] is not None:
+        kernel = _kernel_state[0]
+    else:
+        kernel = _kernel(backend)
+    if kernel is not None:
+        out = _batch_native(kernel, world, agents, spec, targets, priors)
+        if out is not None:
+            return out
+    return _batch_numpy(world, agents, spec, targets, priors)
+
+
+def _batch_numpy(
+    world: BatchWorldArrays,
+    agents: np.ndarray,
+    spec: ObservationSpec,
+    targets: np.ndarray | None,
+    priors: np.ndarray | None,
+) -> np.ndarray:
+    """The NumPy reference of :func:`build_observations_batch`."""
     robots = world.robots
     n_fields, n = robots.shape[:2]
     agents = np.asarray(agents, dtype=np.int64)
