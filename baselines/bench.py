@@ -200,54 +200,93 @@ BATCH_FIELDS = 64
 """Fields of the batched benches (``--fields``)."""
 
 
-def _raw_batch_rate(datas: list, model, seconds: float) -> float:
-    """Simulated seconds per wall second of bare ``mj_step`` on every field's ``MjData``
-    (each field ``seconds`` of physics, one C call per field), summed over the fields."""
+def _batch_rates(make_env, frames: int, repeats: int, seed: int = 0) -> tuple[float, float]:
+    """(env, raw) simulated s per wall s of a batched env under fixed random actions, totals
+    over its fields, measured in pairs: at each frame every field's ``MjData`` is saved, the
+    fields are stepped by bare ``mj_step`` (one frame's physics steps each, timed), restored,
+    and then the env steps the frame (timed). Both thus see the same states and the same
+    machine load; the best of ``repeats`` runs of each is returned."""
     import mujoco
 
-    steps = max(100, int(seconds / model.opt.timestep))
-    for d in datas:
-        mujoco.mj_step(model, d, 50)
-    t0 = time.perf_counter()
-    for d in datas:
-        mujoco.mj_step(model, d, steps)
-    return len(datas) * steps * model.opt.timestep / (time.perf_counter() - t0)
+    from firmware_model.config import FRAME_RATE_HZ
+
+    env = make_env()
+    acts = np.random.default_rng(seed).uniform(-1, 1, (64, env.num_envs, 6)).astype(np.float32)
+    core = env.core
+    fields = core.n_fields
+    steps = core.steps_per_frame
+    clock = time.perf_counter
+    best_env = best_raw = 0.0
+    for _ in range(repeats):
+        env.reset(seed=seed)
+        saved = [mujoco.MjData(f.model) for f in core.fields]
+        t_env = t_raw = 0.0
+        for f in range(frames):
+            pairs = [
+                (field.model, field.data, copy)
+                for field, copy in zip(core.fields, saved, strict=True)
+            ]
+            for m, d, copy in pairs:
+                mujoco.mj_copyData(copy, m, d)
+            t0 = clock()
+            for m, d, _ in pairs:
+                mujoco.mj_step(m, d, steps)
+            t_raw += clock() - t0
+            for m, d, copy in pairs:
+                mujoco.mj_copyData(d, m, copy)
+            t0 = clock()
+            env.step(acts[f & 63])
+            t_env += clock() - t0
+        simulated = fields * frames / FRAME_RATE_HZ
+        best_env = max(best_env, simulated / t_env)
+        best_raw = max(best_raw, simulated / t_raw)
+    env.close()
+    return best_env, best_raw
 
 
 def bench_batch(repeats: int, fields: int = BATCH_FIELDS) -> list[Row]:
-    """The batched envs (one BatchCore for all fields) against raw ``mj_step`` of the same
-    fields, totals over the fields; env and raw runs alternate within each repeat."""
-    import mujoco
-
+    """The batched envs (one BatchCore for all fields) against bare ``mj_step`` of the same
+    fields from the same states (:func:`_batch_rates`), totals over the fields."""
+    from envs.soccer_vector import SoccerVectorEnv
     from envs.vector import DynamicKickVectorEnv
     from firmware_model.config import FRAME_RATE_HZ
 
-    frame_dt = 1.0 / FRAME_RATE_HZ
-    rng = np.random.default_rng(0)
-    env = DynamicKickVectorEnv(fields)
-    env.reset(seed=0)
-    acts = rng.uniform(-1, 1, (256, fields, 6)).astype(np.float32)
-    frames = max(30, 7680 // fields)
-    model = env.core.fields[0].model
-    datas = [mujoco.MjData(model) for _ in range(fields)]
-    for d, field in zip(datas, env.core.fields, strict=True):  # the fields' start states
-        d.qpos[:] = field.data.qpos
-        d.qvel[:] = field.data.qvel
-        mujoco.mj_forward(model, d)
-    sim, raw = 0.0, 0.0
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for f in range(frames):
-            env.step(acts[f & 255])
-        sim = max(sim, fields * frames * frame_dt / (time.perf_counter() - t0))
-        raw = max(raw, _raw_batch_rate(datas, model, frames * frame_dt))
-    note = f"{fields} fields of RoboDragons/DynamicKick-v0, random actions, full loop"
-    rows: list[Row] = [
-        ("sim_1_batch", sim, "x", f"simulated s per wall s, total; {note}"),
-        ("raw_1_batch", raw, "x", "bare mj_step of the same model, as many fields, total"),
-        ("steps_per_s_1_batch", sim * FRAME_RATE_HZ, "1/s", "env steps (field frames), total"),
-        ("overhead_1_batch_pct", 100 * (raw / sim - 1), "%", "env time over raw mj_step"),
-    ]
+    rows: list[Row] = []
+    fields12 = max(1, fields // 4)
+    cases = (
+        (
+            "1",
+            fields,
+            lambda: DynamicKickVectorEnv(fields),
+            max(30, 7680 // fields),
+            f"{fields} fields of RoboDragons/DynamicKick-v0 (DynamicKickVectorEnv)",
+        ),
+        (
+            "6v6",
+            fields12,
+            lambda: SoccerVectorEnv("open_play", fields12, n_blue=6, n_yellow=6),
+            max(20, 1920 // fields12),
+            f"{fields12} fields of ssl_soccer_v0 open_play 6v6 (SoccerVectorEnv)",
+        ),
+    )
+    for key, _, make_env, frames, note in cases:
+        sim, raw = _batch_rates(make_env, frames, repeats)
+        rows += [
+            (
+                f"sim_{key}_batch",
+                sim,
+                "x",
+                f"simulated s per wall s, total; {note}, random actions",
+            ),
+            (
+                f"raw_{key}_batch",
+                raw,
+                "x",
+                "bare mj_step of the same fields from the same states, total",
+            ),
+            (f"steps_per_s_{key}_batch", sim * FRAME_RATE_HZ, "1/s", "field frames, total"),
+            (f"overhead_{key}_batch_pct", 100 * (raw / sim - 1), "%", "env time over raw mj_step"),
+        ]
     return rows
 
 

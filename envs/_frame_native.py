@@ -15,6 +15,11 @@ directory is not writable it goes to the user cache (``$XDG_CACHE_HOME/robodrago
 ``~/.cache/robodragons-rl``). The compiler writes a temporary file that is renamed into
 place, so that parallel test workers may build at once.
 
+The same library holds the batched core's host-side pipeline (``csrc/pipeline.c``: the
+vision capture and poll of :class:`~envs.vision_batch.BatchVision`, the radio queue of
+:class:`~envs.batch.BatchCore`), whose state structs are mirrored here too
+(:class:`PipelineVision`, :class:`PipelineRadio`).
+
 The ctypes structures below mirror ``csrc/frame.h``; :func:`load` checks their sizes (and the
 firmware's) against the library and the mujoco header version against the loaded mujoco.
 Nothing is compiled on import: :class:`SimBall` and :class:`SimParams` are plain ctypes
@@ -35,8 +40,11 @@ import mujoco
 from firmware_model import _native as _fw_native
 
 __all__ = [
+    "PL_MAX_ROBOTS",
     "SIM_MAX_ROBOTS",
     "FrameBuildError",
+    "PipelineRadio",
+    "PipelineVision",
     "SimBall",
     "SimContext",
     "SimKick",
@@ -49,6 +57,9 @@ __all__ = [
 SIM_MAX_ROBOTS = 12
 """Robots a frame can hold (``SIM_MAX_ROBOTS``: six per team)."""
 
+PL_MAX_ROBOTS = 12
+"""Robots a radio queue can hold (``PL_MAX_ROBOTS`` in ``csrc/pipeline.h``)."""
+
 _CSRC = Path(__file__).resolve().parent / "csrc"
 _FW_CSRC = Path(_fw_native.__file__).resolve().parent / "csrc"
 _SOURCES = (
@@ -56,9 +67,12 @@ _SOURCES = (
     _CSRC / "frame.h",
     _FW_CSRC / "firmware.c",
     _FW_CSRC / "firmware.h",
+    _CSRC / "pipeline.c",
+    _CSRC / "pipeline.h",
 )
 
 _i32 = ctypes.c_int32
+_i64 = ctypes.c_int64
 _f64 = ctypes.c_double
 _ptr = ctypes.c_void_p
 
@@ -150,6 +164,74 @@ class SimContext(ctypes.Structure):
     ]
 
 
+class PipelineVision(ctypes.Structure):
+    """Mirror of ``pl_vision``: :class:`~envs.vision_batch.BatchVision`'s state (pointers
+    to its arrays) for the C capture and poll."""
+
+    _fields_ = [
+        ("n_fields", _i32),
+        ("n_robots", _i32),
+        ("cap", _i32),
+        ("rounds", _i32),
+        ("noisy", _i32),
+        ("ball_miss", _i32),
+        ("robot_miss", _i32),
+        ("pad_", _i32),
+        ("cam_x", _f64),
+        ("cam_y", _f64),
+        ("h0", _f64),
+        ("cam_h", _f64),
+        ("plane_depth", _f64),
+        ("p_ball", _f64),
+        ("p_robot", _f64),
+        ("time_eps", _f64),
+        ("scale", _ptr),
+        ("delay", _ptr),
+        ("sent_delay", _ptr),
+        ("head", _ptr),
+        ("count", _ptr),
+        ("frame_number", _ptr),
+        ("last_capture", _ptr),
+        ("times", _ptr),
+        ("fnum", _ptr),
+        ("meas", _ptr),
+        ("seen", _ptr),
+        ("noise", _ptr),
+        ("u_ball", _ptr),
+        ("u_robot", _ptr),
+        ("o_times", _ptr),
+        ("o_meas", _ptr),
+        ("o_seen", _ptr),
+        ("o_fnum", _ptr),
+        ("o_present", _ptr),
+    ]
+
+
+class PipelineRadio(ctypes.Structure):
+    """Mirror of ``pl_radio``: :class:`~envs.batch.BatchCore`'s frames in flight (pointers
+    to its arrays, per team code) for the C send and stage."""
+
+    _fields_ = [
+        ("n_fields", _i32),
+        ("n_robots", _i32),
+        ("n_teams", _i32),
+        ("steps", _i32),
+        ("teams", _i32 * 2),
+        ("q", _i32 * 2),
+        ("n_rows", _i32 * 2),
+        ("rows", (_i32 * PL_MAX_ROBOTS) * 2),
+        ("steps_dt", _f64),
+        ("kdt", _ptr),
+        ("arrival", _ptr * 2),
+        ("order", _ptr * 2),
+        ("payload", _ptr * 2),
+        ("bad", _ptr * 2),
+        ("sequence", _ptr),
+        ("accepted", _ptr),
+        ("commands", _ptr),
+    ]
+
+
 def mujoco_paths() -> tuple[Path, Path]:
     """The installed mujoco package's include directory and shared library.
 
@@ -183,8 +265,7 @@ def _command(compiler: list[str], output: str) -> list[str]:
         f"-I{_FW_CSRC}",
         "-o",
         output,
-        str(_SOURCES[0]),
-        str(_SOURCES[2]),
+        *(str(src) for src in _SOURCES if src.suffix == ".c"),
         str(lib),
         f"-Wl,-rpath,{lib.parent}",
         "-lm",
@@ -231,7 +312,8 @@ def load() -> ctypes.CDLL:
     """Compile (if needed) and load the frame loop; the result is cached per process.
 
     Returns:
-        The library with ``sim_frame`` typed ``(sim_context*, int32) -> int32``.
+        The library with ``sim_frame`` typed ``(sim_context*, int32) -> int32``, and the
+        ``sim_frame_batch`` and ``pl_*`` functions typed.
 
     Raises:
         FrameBuildError: no compiler, a compile error, a struct layout mismatch, or headers
@@ -255,10 +337,36 @@ def load() -> ctypes.CDLL:
     lib.sim_frame.argtypes = [_ptr, _i32]
     lib.sim_frame_batch.restype = None
     lib.sim_frame_batch.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr]
-    sizes = tuple(getattr(lib, f"sim_{name}_size")() for name in names)
+    for name in ("vision", "radio"):
+        fn = getattr(lib, f"pl_{name}_size")
+        fn.restype = ctypes.c_size_t
+        fn.argtypes = []
+    lib.pl_mod.restype = _f64
+    lib.pl_mod.argtypes = [_f64, _f64]
+    lib.pl_vision_observe.restype = _i32
+    lib.pl_vision_observe.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _i32, _ptr, _i64, _i64]
+    lib.pl_vision_poll.restype = _i32
+    lib.pl_vision_poll.argtypes = [_ptr, _i32, _ptr, _ptr, _i64]
+    lib.pl_radio_send.restype = _i32
+    lib.pl_radio_send.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _ptr]
+    lib.pl_radio_stage.restype = _i32
+    lib.pl_radio_stage.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]
+    sizes = tuple(getattr(lib, f"sim_{name}_size")() for name in names) + (
+        lib.pl_vision_size(),
+        lib.pl_radio_size(),
+    )
     expected = tuple(
         ctypes.sizeof(s)
-        for s in (SimParams, SimBall, SimKick, SimContext, _fw_native.Params, _fw_native.Buffers)
+        for s in (
+            SimParams,
+            SimBall,
+            SimKick,
+            SimContext,
+            _fw_native.Params,
+            _fw_native.Buffers,
+            PipelineVision,
+            PipelineRadio,
+        )
     )
     if sizes != expected:
         raise FrameBuildError(f"struct layout mismatch: C {sizes}, ctypes {expected}")

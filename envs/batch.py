@@ -32,11 +32,23 @@ the ideal radio nothing is random, and a field gives SimCore's episode (a test c
 Randomness: the generator passed to the constructor (or :meth:`seed`) draws the radio and
 vision noise of every field; :meth:`reset` takes a generator per field for its domain
 randomisation. One seed and the same calls give the same run.
+
+Backends of the host-side pipeline (``backend``): with ``"c"`` the vision capture and poll
+(:class:`~envs.vision_batch.BatchVision`'s C backend) and the radio queue (the frames in
+flight: ``pl_radio_send`` / ``pl_radio_stage`` in ``envs/csrc/pipeline.c``) run in C; with
+``"numpy"`` both run the NumPy reference implementation (``_send_numpy`` /
+``_stage_numpy`` here). The random draws are NumPy's either way (the radio's in
+:meth:`BatchRadio.transmit <firmware_model.radio.BatchRadio.transmit>`), and the rare
+corrupted frame takes the same Python path (:meth:`BatchCore._stage_decoded`, the
+channel's :class:`~firmware_model.frame.FrameDecoder`): C reports which field and team
+need it. Both backends give the same run bit for bit (a test checks it). The physics is C
+whatever the backend.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 from collections.abc import Sequence
 
@@ -44,7 +56,7 @@ import numpy as np
 
 from envs import _frame_native
 from envs.core import SimConfig, SimCore
-from envs.vision_batch import BatchVision
+from envs.vision_batch import BACKENDS, BatchVision, _address
 from envs.world import World
 from firmware_model.firmware import CMD_FIELDS
 from firmware_model.frame import FRAME_BITS, FrameDecoder, encode_frame
@@ -76,6 +88,9 @@ class BatchCore:
         config: the configuration of every field (defaults when ``None``).
         n_fields: fields (>= 1).
         rng: the generator of the radio and vision noise (``default_rng()`` when None).
+        backend: the host-side pipeline's (vision, radio queue): ``"c"``, ``"numpy"`` (the
+            reference) or ``"auto"`` (C, as the frame library loads whenever a batch can
+            be built).
 
     Raises:
         envs._frame_native.FrameBuildError: the C frame loop cannot be built (the batch
@@ -87,9 +102,12 @@ class BatchCore:
         config: SimConfig | None = None,
         n_fields: int = 8,
         rng: np.random.Generator | None = None,
+        backend: str = "auto",
     ) -> None:
         if int(n_fields) != n_fields or n_fields < 1:
             raise ValueError(f"n_fields must be a positive integer, got {n_fields!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.config = cfg = SimConfig() if config is None else config
         self.n_fields = k = int(n_fields)
         self._lib = _frame_native.load()
@@ -119,7 +137,8 @@ class BatchCore:
         n_teams = len(self._teams)
         self._rng = np.random.default_rng() if rng is None else rng
         self.radio = BatchRadio(cfg.radio, k * n_teams, self._rng)
-        self.vision = BatchVision(cfg.vision, k, n, self._rng)
+        native = backend != "numpy"
+        self.vision = BatchVision(cfg.vision, k, n, self._rng, "c" if native else "numpy")
         self.tracker = BatchTracker(cfg.tracker, k, self.robot_ids, self.robot_team)
         # frames in flight, per team: arrival time (inf: free slot), send counter, payload
         q = _QUEUE
@@ -141,6 +160,9 @@ class BatchCore:
         self._n_kicks = np.zeros(k, dtype=np.int32)
         self._all = np.arange(k)
         self._started = np.zeros(k, dtype=bool)
+        self._queue: _frame_native.PipelineRadio | None = None
+        if native:
+            self._init_queue()
 
     def seed(self, seed: int | None) -> None:
         """Reseed the batch's noise generator in place (the radio and vision share it)."""
@@ -275,6 +297,64 @@ class BatchCore:
 
     def _send(self, fields: np.ndarray | None, rows: np.ndarray) -> None:
         """Each selected field's team frames onto their channels."""
+        if self._queue is None:
+            self._send_numpy(fields, rows)
+            return
+        n_teams = len(self._teams)
+        if fields is None:
+            m, f_adr = self.n_fields, None
+            t0, chans = self.t, None  # channels None: all, in order, as _channels(_all)
+        else:
+            f = np.ascontiguousarray(fields, dtype=np.int64)
+            m, f_adr = f.size, f.ctypes.data
+            t0, chans = self.t[f], self._channels(f)
+        t_send = t0 if n_teams == 1 else np.repeat(t0, n_teams)
+        _, t_arr, flips = self.radio.transmit(t_send, FRAME_BITS, chans)
+        self._sends += 1
+        data = rows
+        if data.dtype != np.int32 or not data.flags.c_contiguous:
+            data = np.ascontiguousarray(data, dtype=np.int32)
+        if data.shape != (m, self.n_robots, CMD_FIELDS):
+            raise ValueError(f"expected command rows ({m}, {self.n_robots}, 8), got {data.shape}")
+        t_arr = np.ascontiguousarray(t_arr, dtype=np.float64)
+        args = (m, f_adr, _address(t_arr), _address(data), self._sends, self._slot_adr)
+        rc = self._c_send(*args)
+        if rc > 0:  # a ring is full: grow it, as the reference does, and send again
+            for team in (0, 1):
+                if rc >> team & 1:
+                    self._grow(team)
+            rc = self._c_send(*args)
+        if rc:
+            raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
+        if flips:
+            self._send_corrupted(self._all if fields is None else f, rows, flips)
+
+    def _send_corrupted(
+        self, idx: np.ndarray, rows: np.ndarray, flips: dict[int, np.ndarray]
+    ) -> None:
+        """The rare path of :meth:`_send` (after the C send): each corrupted frame encoded,
+        its bits flipped, its slot marked for :meth:`_stage_decoded`."""
+        n_teams = len(self._teams)
+        slots = self._slot_out
+        for sel, positions in flips.items():
+            r, j = divmod(sel, n_teams)
+            s = int(slots[r, j])
+            if s < 0:
+                continue
+            team = self._teams[j]
+            i = int(idx[r])
+            cmds = command_rows_to_commands(rows[r][self._team_rows[team]], self._team_ids[team])
+            frame = encode_frame(
+                cmds,
+                sequence=(int(self._sequence[i, team]) - 1) & 0xFFFF,  # C advanced it
+                timestamp_ms=int(float(self.t[i]) * 1000.0) & 0xFFFFFFFF,
+                team=team,
+            )
+            self._bad[team][i, s] = True
+            self._bad_bytes[team][(i, s)] = flip_bits(frame, positions)
+
+    def _send_numpy(self, fields: np.ndarray | None, rows: np.ndarray) -> None:
+        """:meth:`_send` in NumPy (the reference)."""
         idx = self._all if fields is None else fields
         t0 = self._sel(self.t, fields)
         n_teams = len(self._teams)
@@ -324,10 +404,86 @@ class BatchCore:
         self._bad[team] = np.concatenate([self._bad[team], np.zeros((k, q), bool)], 1)
         p = self._payload[team]
         self._payload[team] = np.concatenate([p, np.zeros_like(p)], 1)
+        if self._queue is not None:
+            self._bind_queue()
+
+    def _init_queue(self) -> None:
+        """The C radio queue's state struct, its fixed output buffers and bound calls."""
+        k = self.n_fields
+        if self.n_robots > _frame_native.PL_MAX_ROBOTS:
+            raise ValueError(f"at most {_frame_native.PL_MAX_ROBOTS} robots per field")
+        q = self._queue = _frame_native.PipelineRadio()
+        q.n_fields, q.n_robots = k, self.n_robots
+        q.n_teams = len(self._teams)
+        q.steps = self.steps_per_frame
+        for j, team in enumerate(self._teams):
+            q.teams[j] = team
+        for team, rows in enumerate(self._team_rows):
+            q.n_rows[team] = rows.size
+            for i, row in enumerate(rows.tolist()):
+                q.rows[team][i] = row
+        q.steps_dt = self.steps_per_frame * self.dt
+        q.kdt = self._kdt.ctypes.data
+        q.sequence = self._sequence.ctypes.data
+        q.accepted = self.accepted.ctypes.data
+        q.commands = self.commands.ctypes.data
+        self._bind_queue()
+        self._slot_out = np.zeros((k, max(1, q.n_teams)), dtype=np.int32)
+        self._deliver = np.zeros(k, dtype=np.int32)
+        self._post = np.zeros(k, dtype=np.uint8)
+        self._t_del = np.zeros(k)
+        self._rare = np.zeros((2 * k, 2), dtype=np.int32)
+        self._slot_adr = self._slot_out.ctypes.data
+        addr = ctypes.addressof(q)
+        lib = self._lib
+        self._c_send = functools.partial(lib.pl_radio_send, addr)
+        self._c_stage = functools.partial(lib.pl_radio_stage, addr, k, None)  # all fields
+        self._c_stage_sub = functools.partial(lib.pl_radio_stage, addr)
+        self._stage_out = (
+            self._deliver.ctypes.data,
+            self._post.ctypes.data,
+            self._t_del.ctypes.data,
+            self._rare.ctypes.data,
+        )
+
+    def _bind_queue(self) -> None:
+        """Point the C radio queue at the (new) rings."""
+        q = self._queue
+        for team in (0, 1):
+            q.q[team] = self._arrival[team].shape[1]
+            q.arrival[team] = self._arrival[team].ctypes.data
+            q.order[team] = self._order[team].ctypes.data
+            q.payload[team] = self._payload[team].ctypes.data
+            q.bad[team] = self._bad[team].ctypes.data
 
     def _stage(self, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Stage the commands that reach each selected field this frame into its command
-        rows; returns the delivery step (-1: after the frame) and the post-frame flag."""
+        rows; returns the delivery step (-1: after the frame) and the post-frame flag (the
+        C backend's arrays are overwritten by the next call)."""
+        if self._queue is None:
+            return self._stage_numpy(fields)
+        if fields is None:
+            m = self.n_fields
+            n_rare = self._c_stage(_address(self.t), *self._stage_out)
+        else:
+            f = np.ascontiguousarray(fields, dtype=np.int64)
+            m = f.size
+            n_rare = self._c_stage_sub(m, f.ctypes.data, _address(self.t), *self._stage_out)
+        if n_rare < 0:
+            raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
+        if n_rare:  # corrupted frames among the arrivals: SimCore's decode, in Python
+            t_del = self._t_del
+            for r, team in self._rare[:n_rare].tolist():
+                i = r if fields is None else int(f[r])
+                arrived = self._arrival[team][i] <= t_del[r]
+                self._stage_decoded(i, team, arrived, self.commands[i])
+                self._arrival[team][i, arrived] = np.inf
+        if fields is None:
+            return self._deliver, self._post
+        return self._deliver[:m], self._post[:m]
+
+    def _stage_numpy(self, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_stage` in NumPy (the reference)."""
         idx = self._all if fields is None else fields
         m = idx.size
         t0 = self._sel(self.t, fields)

@@ -25,8 +25,12 @@ from envs.batch import BatchCore
 from envs.common import reset_prior, resolve_prior
 from envs.ssl_soccer_v0 import RESTART_BALL_GAP_M, BallTouches, SSLSoccerEnv
 from firmware_model.firmware import CMD_FIELDS
-from firmware_model.packet import RobotCommand
-from host.action import ACTION_SIZE, actions_to_command_rows, command_rows_to_actions
+from host.action import (
+    ACTION_SIZE,
+    actions_to_command_rows,
+    command_rows_to_actions,
+    command_to_row,
+)
 from host.observation import ObservationSpec, build_observations_batch
 from host.world import BLUE, TEAMS, YELLOW, BatchWorldArrays
 
@@ -44,20 +48,6 @@ _SCAN_SLACK_M = 0.05
 when some robot's hull is within this gap of the ball plus one physics step of travel of
 the ball and of a 6 m/s robot: a ball-robot contact then always passes the test, so the
 scan skips only fields that have none."""
-
-
-def _command_row(cmd: RobotCommand) -> tuple[int, ...]:
-    """A command as the firmware's command-buffer row (``host.action.COMMAND_ROW_FIELDS``)."""
-    return (
-        1,
-        cmd.speed,
-        cmd.direction,
-        cmd.dribble,
-        int(cmd.rotate_cw),
-        cmd.angular_speed,
-        cmd.kick_power,
-        cmd.kick_mode,
-    )
 
 
 def _subset(world: BatchWorldArrays, idx: np.ndarray) -> BatchWorldArrays:
@@ -361,7 +351,7 @@ class SoccerVectorEnv(VectorEnv):
             for j, i in enumerate(fields):
                 wf = w.field(j)
                 prior = self._priors[i]
-                cmd_rows[j] = [_command_row(prior(wf, row)) for row in rows.tolist()]
+                cmd_rows[j] = [command_to_row(prior(wf, row)) for row in rows.tolist()]
             priors = command_rows_to_actions(cmd_rows, self._action)
             if idx is None:
                 self._prior_actions[:] = priors
@@ -415,7 +405,7 @@ class SoccerVectorEnv(VectorEnv):
             for i in range(k):
                 wf = world.field(i)
                 for row, driver in self._drivers:
-                    rows[i, row] = _command_row(driver(wf, row))
+                    rows[i, row] = command_to_row(driver(wf, row))
         self.core.step(rows)
         self._frames += 1
         truth = self.core.true_state()

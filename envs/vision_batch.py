@@ -43,6 +43,17 @@ for the earlier ones.
 Missed detections carry NaN values (and ``False`` in the ``*_seen`` masks), so no true value
 leaks out of a missed frame.
 
+Backends. ``backend="c"`` runs the capture (noise on the truth, yaw wrap, ball projection,
+misses, the ring write) and the poll in C (``envs/csrc/pipeline.c``, compiled into the frame
+library by :mod:`envs._frame_native`); ``"numpy"`` is the reference implementation in
+NumPy; ``"auto"`` (the default) takes C when the library loads and NumPy otherwise, with a
+:class:`RuntimeWarning`. The random numbers are NumPy's in both (the C backend draws them
+into buffers with ``out=``, the same stream), and the C code repeats the NumPy arithmetic
+operation by operation (no fused multiply-adds; the yaw's mod is NumPy's), so the two give
+the same frames bit for bit (a test checks it). The C backend reuses its output: the
+arrays of the :class:`VisionFrames` a :meth:`BatchVision.poll` returns are overwritten by
+the next poll (use :meth:`VisionFrames.copy` to keep one).
+
 Not modelled (as in the scalar model): several cameras, field-of-view edges, occlusion, false
 ball blobs, timing jitter, misidentified robots. There is no "no ball on the field" input: a
 ball is always passed to :meth:`BatchVision.observe` (use the miss mask to hide it).
@@ -50,15 +61,38 @@ ball is always passed to :meth:`BatchVision.observe` (use the miss mask to hide 
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
+import warnings
 from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 
+from envs import _frame_native
 from envs.vision import VisionConfig
+
+__all__ = ["BACKENDS", "BatchVision", "VisionFrames"]
+
+BACKENDS = ("auto", "c", "numpy")
 
 _TIME_EPS = 1e-9  # the same tolerance as envs.vision (due and poll)
 _TWO_PI = 2.0 * math.pi
+_F64 = 8  # bytes per float64
+_INT32_MIN = -(2**31)  # pl_vision_poll's code for a field index out of range
+_addressof = ctypes.addressof
+_from_buffer = ctypes.c_char.from_buffer
+
+
+def _address(a: np.ndarray) -> int:
+    """The address of ``a``'s first element; ``a`` is not empty and its last axis is
+    contiguous (a writable row gives it without building ``a.ctypes``, the fast way)."""
+    row = a[(0,) * (a.ndim - 1)] if a.ndim > 1 else a
+    try:
+        return _addressof(_from_buffer(row))
+    except (TypeError, ValueError):  # read-only
+        return a.ctypes.data
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +115,9 @@ class VisionFrames:
         robot_yaw: (m, n) detected robot headings in rad, in [-pi, pi); NaN where not seen.
         robot_seen: (m, n) bool, the robot was detected.
         frame_number: (m,) int64 per-field frame counter of the frame (from 0 after reset).
+
+    The arrays are valid until the next :meth:`BatchVision.poll`: the C backend writes the
+    next poll's frames into them (:meth:`copy` keeps one).
     """
 
     t_capture: np.ndarray
@@ -94,6 +131,13 @@ class VisionFrames:
     robot_seen: np.ndarray
     frame_number: np.ndarray
 
+    def copy(self) -> VisionFrames:
+        """A copy that owns its arrays (the poll's are overwritten by the next poll)."""
+        return VisionFrames(**{f.name: getattr(self, f.name).copy() for f in _FIELDS})
+
+
+_FIELDS = dataclass_fields(VisionFrames)
+
 
 class BatchVision:
     """Simulated SSL-Vision cameras for ``n_fields`` fields of ``n_robots`` robots each.
@@ -106,10 +150,16 @@ class BatchVision:
         config: the shared parameters (and the defaults of the per-field ones).
         n_fields: K.
         n_robots: n.
+        backend: ``"c"`` or ``"numpy"``, the backend in use.
     """
 
     def __init__(
-        self, config: VisionConfig, n_fields: int, n_robots: int, rng: np.random.Generator
+        self,
+        config: VisionConfig,
+        n_fields: int,
+        n_robots: int,
+        rng: np.random.Generator,
+        backend: str = "auto",
     ) -> None:
         """Create the cameras.
 
@@ -118,6 +168,12 @@ class BatchVision:
             n_fields: number of fields K (>= 1).
             n_robots: robots per field n (>= 0).
             rng: the only source of randomness (shared by all fields).
+            backend: ``"c"``, ``"numpy"`` or ``"auto"`` (C if the frame library loads, else
+                NumPy with a :class:`RuntimeWarning`).
+
+        Raises:
+            envs._frame_native.FrameBuildError: ``backend="c"`` and the library cannot be
+                built.
         """
         if not isinstance(rng, np.random.Generator):
             raise TypeError("rng must be a numpy.random.Generator")
@@ -125,11 +181,13 @@ class BatchVision:
             raise ValueError("n_fields must be >= 1")
         if int(n_robots) < 0:
             raise ValueError("n_robots must be >= 0")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self.config = config
         self.n_fields = k = int(n_fields)
         self.n_robots = n = int(n_robots)
         self._rng = rng
-        self._all = np.arange(k, dtype=np.intp)
+        self._all = np.arange(k, dtype=np.int64)
         self._period = config.frame_period_s
         self._cam = np.asarray(config.camera_xy_m, dtype=np.float64)
         self._h0 = config.ball_plane_height_m
@@ -137,6 +195,9 @@ class BatchVision:
         self._plane_depth = config.camera_height_m - config.ball_plane_height_m
         self._p_ball = config.ball_miss_probability
         self._p_robot = config.robot_miss_probability
+        self.backend = self._select_backend(backend)
+        self._state: _frame_native.PipelineVision | None = None
+        self._c_observe = self._c_poll = None
 
         # per-field parameters
         self._ball_sigma = np.full(k, config.ball_sigma_m)
@@ -149,8 +210,8 @@ class BatchVision:
         self._update_scale()
 
         # per-field state
-        self._head = np.zeros(k, dtype=np.intp)  # ring slot of the oldest frame in flight
-        self._count = np.zeros(k, dtype=np.intp)  # frames in flight
+        self._head = np.zeros(k, dtype=np.int64)  # ring slot of the oldest frame in flight
+        self._count = np.zeros(k, dtype=np.int64)  # frames in flight
         self._frame_number = np.zeros(k, dtype=np.int64)  # the next frame's number
         self._last_capture = np.full(k, np.nan)  # NaN: no frame since reset
 
@@ -160,7 +221,25 @@ class BatchVision:
         self._fnum = np.empty((k, 0), dtype=np.int64)
         self._meas = np.empty((k, 0, n + 1, 3))  # row 0: ball (x, y, 0); rows 1..n: robots
         self._seen = np.empty((k, 0, n + 1), dtype=bool)
+        if self.backend == "c":
+            self._init_native()
         self._grow(self._capacity_for(float(self._delay.max())))
+
+    def _select_backend(self, backend: str) -> str:
+        if backend == "numpy":
+            return "numpy"
+        try:
+            self._lib = _frame_native.load()
+        except _frame_native.FrameBuildError as exc:
+            if backend == "c":
+                raise
+            warnings.warn(
+                f"vision C kernel unavailable, using the NumPy backend: {exc}",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return "numpy"
+        return "c"
 
     # ------------------------------------------------------------------ parameters
 
@@ -281,6 +360,9 @@ class BatchVision:
             robot_pose: (m, n, 3) true robot poses (x, y, yaw) in m and rad.
             fields: the fields observed (None: all).
         """
+        if self._c_observe is not None:
+            self._observe_c(t, ball_pos, robot_pose, fields)
+            return
         f = self._select(fields)
         m = f.shape[0]
         if m == 0:
@@ -291,11 +373,7 @@ class BatchVision:
             t = np.full(m, float(t))
         ball = np.asarray(ball_pos, dtype=np.float64)
         pose = np.asarray(robot_pose, dtype=np.float64)
-        if t.shape != (m,) or ball.ndim != 2 or ball.shape[0] != m or pose.shape != (m, n, 3):
-            raise ValueError(
-                f"observe expects t ({m},), ball_pos ({m}, 3) and robot_pose ({m}, {n}, 3); got "
-                f"{t.shape}, {ball.shape} and {pose.shape}"
-            )
+        self._check_inputs(m, t, ball, pose)
         all_fields = fields is None
 
         # the ball: a ball above the plane is projected along the camera ray onto it
@@ -374,8 +452,11 @@ class BatchVision:
         Returns:
             Rounds, oldest first: round j holds each field's j-th arrived frame (``present``
             marks the fields that have one). Empty when nothing arrived. With a constant
-            delay and one capture per poll, at most one round.
+            delay and one capture per poll, at most one round. The arrays are valid until
+            the next poll (the C backend overwrites them then).
         """
+        if self._c_poll is not None:
+            return self._poll_c(t_now, fields)
         f = self._select(fields)
         m = f.shape[0]
         if m == 0:
@@ -434,16 +515,213 @@ class BatchVision:
             frame_number=fnum,
         )
 
+    # ------------------------------------------------------------------ C backend
+
+    def _observe_c(
+        self,
+        t: np.ndarray | float,
+        ball_pos: np.ndarray,
+        robot_pose: np.ndarray,
+        fields: np.ndarray | None,
+    ) -> None:
+        """:meth:`observe` in C: the draws into the fixed buffers, then one call."""
+        if fields is None:
+            m = self.n_fields
+            f_adr = None
+        else:
+            f = self._select(fields)
+            m = f.shape[0]
+            if m == 0:
+                return
+            f_adr = f.ctypes.data
+        t = np.asarray(t, dtype=np.float64)
+        if t.ndim == 0:
+            self._t_fill[:m] = t
+            t = self._t_fill[:m]
+        ball = np.asarray(ball_pos, dtype=np.float64)
+        pose = np.asarray(robot_pose, dtype=np.float64)
+        self._check_inputs(m, t, ball, pose)
+        # aligned, strides in whole elements, the last axis contiguous (else a copy)
+        if t.strides[0] != _F64 or not t.flags.aligned:
+            t = np.ascontiguousarray(t)
+        bs = ball.strides
+        if bs[1] != _F64 or bs[0] % _F64 or not ball.flags.aligned:
+            ball = np.ascontiguousarray(ball)
+            bs = ball.strides
+        ps = pose.strides
+        if self.n_robots and (
+            ps[2] != _F64 or ps[1] % _F64 or ps[0] % _F64 or not pose.flags.aligned
+        ):
+            pose = np.ascontiguousarray(pose)
+            ps = pose.strides
+        rng = self._rng
+        if m == self.n_fields:
+            if self._noisy:
+                rng.standard_normal(out=self._noise)
+            if self._p_ball > 0.0:
+                rng.random(out=self._u_ball)
+            if self._robot_miss:
+                rng.random(out=self._u_robot)
+        else:
+            if self._noisy:
+                rng.standard_normal(out=self._noise[:m])
+            if self._p_ball > 0.0:
+                rng.random(out=self._u_ball[:m])
+            if self._robot_miss:
+                rng.random(out=self._u_robot[:m])
+        args = (
+            m,
+            f_adr,
+            _address(t),
+            _address(ball),
+            bs[0] // _F64,
+            ball.shape[1],
+            _address(pose) if self.n_robots else None,
+            ps[0] // _F64,
+            ps[1] // _F64,
+        )
+        rc = self._c_observe(*args)
+        if rc == 1:  # more in flight than the ring holds: make room (the draws are kept)
+            self._grow(2 * self._cap)
+            rc = self._c_observe(*args)
+        if rc:
+            raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
+
+    def _poll_c(self, t_now: np.ndarray | float, fields: np.ndarray | None) -> list[VisionFrames]:
+        """:meth:`poll` in C: one call writes the rounds into the output buffers."""
+        if fields is None:
+            m = self.n_fields
+            f_adr = None
+        else:
+            f = self._select(fields)
+            m = f.shape[0]
+            if m == 0:
+                return []
+            f_adr = f.ctypes.data
+        if isinstance(t_now, (float, int)):
+            self._t_now[0] = t_now
+            t_adr, stride = self._t_now_adr, 0
+        else:
+            t = np.asarray(t_now, dtype=np.float64)
+            if t.size == 1 and t.ndim <= 1:
+                self._t_now[0] = t.reshape(())
+                t_adr, stride = self._t_now_adr, 0
+            elif t.shape == (m,):
+                if t.strides[0] % _F64 or not t.flags.aligned:
+                    t = np.ascontiguousarray(t)
+                t_adr, stride = _address(t), t.strides[0] // _F64
+            else:
+                raise ValueError(f"t_now must be a scalar or have shape ({m},), not {t.shape}")
+        rounds = self._c_poll(m, f_adr, t_adr, stride)
+        if rounds == 0:
+            return []
+        if rounds < 0:
+            if rounds == _INT32_MIN:
+                raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
+            raise RuntimeError(f"{-rounds} rounds exceed the {self._cap} round buffers")
+        frames = self._frames.get(m)
+        if frames is None:
+            frames = self._frames[m] = self._round_views(m)
+        return frames[:rounds]
+
+    def _init_native(self) -> None:
+        """The C state struct and the fixed buffers of the draws and the time inputs."""
+        k, n = self.n_fields, self.n_robots
+        st = self._state = _frame_native.PipelineVision()
+        st.n_fields, st.n_robots = k, n
+        self._robot_miss = self._p_robot > 0.0 and n > 0
+        st.ball_miss = int(self._p_ball > 0.0)
+        st.robot_miss = int(self._robot_miss)
+        st.cam_x, st.cam_y = (float(v) for v in self._cam)
+        st.h0, st.cam_h, st.plane_depth = self._h0, self._cam_h, self._plane_depth
+        st.p_ball, st.p_robot = float(self._p_ball), float(self._p_robot)
+        st.time_eps = _TIME_EPS
+        self._noise = np.zeros((k, n + 1, 3))
+        self._u_ball = np.zeros(k)
+        self._u_robot = np.zeros((k, max(n, 1)))
+        self._t_fill = np.zeros(k)
+        self._t_now = np.zeros(1)
+        self._t_now_adr = self._t_now.ctypes.data
+        self._frames: dict[int, list[VisionFrames]] = {}
+        for name in (
+            "scale",
+            "delay",
+            "sent_delay",
+            "head",
+            "count",
+            "frame_number",
+            "last_capture",
+            "noise",
+            "u_ball",
+            "u_robot",
+        ):
+            setattr(st, name, getattr(self, "_" + name).ctypes.data)
+        st.noisy = int(self._noisy)
+        addr = ctypes.addressof(st)
+        self._c_observe = functools.partial(self._lib.pl_vision_observe, addr)
+        self._c_poll = functools.partial(self._lib.pl_vision_poll, addr)
+
+    def _bind_ring(self) -> None:
+        """Point the C state at the (new) ring and size the poll's round buffers to it."""
+        st = self._state
+        k, n, cap = self.n_fields, self.n_robots, self._cap
+        st.cap = st.rounds = cap
+        self._o_times = np.full((cap, k, 3), np.nan)
+        self._o_meas = np.full((cap, k, n + 1, 3), np.nan)
+        self._o_seen = np.zeros((cap, k, n + 1), dtype=bool)
+        self._o_fnum = np.full((cap, k), -1, dtype=np.int64)
+        self._o_present = np.zeros((cap, k), dtype=bool)
+        for name in ("times", "fnum", "meas", "seen"):
+            setattr(st, name, getattr(self, "_" + name).ctypes.data)
+        for name in ("times", "meas", "seen", "fnum", "present"):
+            setattr(st, "o_" + name, getattr(self, "_o_" + name).ctypes.data)
+        self._frames.clear()
+
+    def _round_views(self, m: int) -> list[VisionFrames]:
+        """Every round buffer's first ``m`` rows as a :class:`VisionFrames` (views)."""
+        out = []
+        for j in range(self._cap):
+            times, meas, seen = self._o_times[j, :m], self._o_meas[j, :m], self._o_seen[j, :m]
+            out.append(
+                VisionFrames(
+                    t_capture=times[:, 0],
+                    t_sent=times[:, 1],
+                    t_received=times[:, 2],
+                    present=self._o_present[j, :m],
+                    ball_xy=meas[:, 0, :2],
+                    ball_seen=seen[:, 0],
+                    robot_xy=meas[:, 1:, :2],
+                    robot_yaw=meas[:, 1:, 2],
+                    robot_seen=seen[:, 1:],
+                    frame_number=self._o_fnum[j, :m],
+                )
+            )
+        return out
+
     # ------------------------------------------------------------------ internals
 
     def _select(self, fields: np.ndarray | None) -> np.ndarray:
         """The field index array for ``fields`` (None: all)."""
         if fields is None:
             return self._all
-        f = np.asarray(fields, dtype=np.intp)
+        f = np.ascontiguousarray(fields, dtype=np.int64)
         if f.ndim != 1:
             raise ValueError("fields must be a one-dimensional index array")
         return f
+
+    def _check_inputs(self, m: int, t: np.ndarray, ball: np.ndarray, pose: np.ndarray) -> None:
+        n = self.n_robots
+        if (
+            t.shape != (m,)
+            or ball.ndim != 2
+            or ball.shape[0] != m
+            or ball.shape[1] < 2
+            or pose.shape != (m, n, 3)
+        ):
+            raise ValueError(
+                f"observe expects t ({m},), ball_pos ({m}, 3) and robot_pose ({m}, {n}, 3); got "
+                f"{t.shape}, {ball.shape} and {pose.shape}"
+            )
 
     def _capacity_for(self, delay: float) -> int:
         """Ring slots for a delay: the frames captured at the frame rate while one is in
@@ -459,6 +737,8 @@ class BatchVision:
         s[:, 1:, 1] = self._robot_sigma[:, None]
         s[:, 1:, 2] = self._yaw_sigma[:, None]
         self._noisy = bool(s.any())
+        if self._state is not None:
+            self._state.noisy = int(self._noisy)
 
     def _grow(self, cap: int) -> None:
         """Enlarge the ring to ``cap`` slots, frames in flight moved to slots 0.. in order."""
@@ -480,3 +760,5 @@ class BatchVision:
         self._times, self._fnum, self._meas, self._seen = times, fnum, meas, seen
         self._head[:] = 0
         self._cap = cap
+        if self._state is not None:
+            self._bind_ring()

@@ -1,4 +1,5 @@
-"""The batched simulated SSL-Vision (envs.vision_batch) against the scalar model."""
+"""The batched simulated SSL-Vision (envs.vision_batch) against the scalar model, and its
+C backend against the NumPy one (bit for bit)."""
 
 from __future__ import annotations
 
@@ -7,11 +8,18 @@ import math
 import numpy as np
 import pytest
 
+from envs import _frame_native
 from envs.vision import VisionConfig, VisionModel
 from envs.vision_batch import BatchVision, VisionFrames
 
 DT = 1.0 / 60.0
 H0 = VisionConfig().ball_plane_height_m
+NAMES = tuple(VisionFrames.__dataclass_fields__)
+
+
+@pytest.fixture(params=["numpy", "c"])
+def backend(request: pytest.FixtureRequest) -> str:
+    return request.param
 
 
 def _trajectories(rng: np.random.Generator, k: int, n: int, steps: int, dt: float):
@@ -58,7 +66,7 @@ def _check_against_scalar(
             np.testing.assert_allclose(fr.robot_yaw[row], yaw, rtol=1e-12, atol=0.0)
 
 
-def test_noiseless_matches_scalar_models_frame_by_frame() -> None:
+def test_noiseless_matches_scalar_models_frame_by_frame(backend: str) -> None:
     k, n = 4, 6
     ids = np.r_[np.arange(3), np.arange(3)]
     team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
@@ -66,7 +74,11 @@ def test_noiseless_matches_scalar_models_frame_by_frame() -> None:
     cfgs = [VisionConfig.noiseless(transport_delay_s=d, processing_delay_s=0.01) for d in transport]
     scalar = [VisionModel(c, np.random.default_rng(i)) for i, c in enumerate(cfgs)]
     batch = BatchVision(
-        VisionConfig.noiseless(processing_delay_s=0.01), k, n, np.random.default_rng(9)
+        VisionConfig.noiseless(processing_delay_s=0.01),
+        k,
+        n,
+        np.random.default_rng(9),
+        backend=backend,
     )
     batch.set_field_params(total_delay_s=np.array([c.total_delay_s for c in cfgs]))
 
@@ -100,7 +112,7 @@ def test_noiseless_matches_scalar_models_frame_by_frame() -> None:
     assert batch.pending.tolist() == [0] * k
 
 
-def test_one_field_with_noise_and_misses_equals_the_scalar_model() -> None:
+def test_one_field_with_noise_and_misses_equals_the_scalar_model(backend: str) -> None:
     """With K = 1 the batch draws what the scalar model draws, in its order (noise
     (1, n + 1, 3), ball miss, robot misses), so equally seeded they agree bit for bit."""
     n = 6
@@ -108,7 +120,7 @@ def test_one_field_with_noise_and_misses_equals_the_scalar_model() -> None:
     team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
     cfg = VisionConfig.rc2021(ball_miss_probability=0.2, robot_miss_probability=0.2)
     scalar = VisionModel(cfg, np.random.default_rng(5))
-    batch = BatchVision(cfg, 1, n, np.random.default_rng(5))
+    batch = BatchVision(cfg, 1, n, np.random.default_rng(5), backend=backend)
     balls, robots = _trajectories(np.random.default_rng(6), 1, n, 300, DT)
     misses = [0, 0]
     for s in range(300):
@@ -141,14 +153,14 @@ def test_one_field_with_noise_and_misses_equals_the_scalar_model() -> None:
     assert misses[0] > 20 and misses[1] > 100
 
 
-def test_noise_statistics_per_field() -> None:
+def test_noise_statistics_per_field(backend: str) -> None:
     k, n, frames = 6, 12, 5000
     ball_sigma = np.array([0.001, 0.002, 0.0005, 0.003, 0.001, 0.0015])
     robot_sigma = np.array([0.0013, 0.0005, 0.004, 0.001, 0.002, 0.0013])
     yaw_sigma = np.array([0.01, 0.03, 0.005, 0.02, 0.1, 0.01])
     p_ball, p_robot = 0.1, 0.05
     cfg = VisionConfig.rc2021(ball_miss_probability=p_ball, robot_miss_probability=p_robot)
-    vision = BatchVision(cfg, k, n, np.random.default_rng(3))
+    vision = BatchVision(cfg, k, n, np.random.default_rng(3), backend=backend)
     vision.set_field_params(None, ball_sigma, robot_sigma, yaw_sigma, [0.045, 0.0, 0.03] * 2)
     rng = np.random.default_rng(4)
     ball = np.column_stack((rng.uniform(-3, 3, (k, 2)), np.full(k, H0)))  # on the plane
@@ -158,7 +170,7 @@ def test_noise_statistics_per_field() -> None:
     out = []
     for f in range(frames):
         vision.observe(f * DT, ball, pose)
-        out.extend(vision.poll(f * DT))
+        out.extend(fr.copy() for fr in vision.poll(f * DT))  # the next poll overwrites them
     out.extend(vision.poll(1e9))
 
     # rounds mix fields (the delays differ): regroup each field's frames in arrival order
@@ -199,9 +211,9 @@ def test_noise_statistics_per_field() -> None:
         assert abs((~robot_seen[:, i]).mean() - p_robot) < tol
 
 
-def test_steady_state_poll_yields_at_most_one_round() -> None:
+def test_steady_state_poll_yields_at_most_one_round(backend: str) -> None:
     k, n = 5, 3
-    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0))
+    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0), backend=backend)
     vision.set_field_params(total_delay_s=np.array([0.0, 0.01, 0.045, 0.05, 0.2]))
     ball = np.zeros((k, 3))
     pose = np.zeros((k, n, 3))
@@ -224,8 +236,8 @@ def test_steady_state_poll_yields_at_most_one_round() -> None:
     assert vision.capacity == cap  # the ring never had to grow
 
 
-def test_absent_rows_are_blank() -> None:
-    vision = BatchVision(VisionConfig.noiseless(), 2, 2, np.random.default_rng(0))
+def test_absent_rows_are_blank(backend: str) -> None:
+    vision = BatchVision(VisionConfig.noiseless(), 2, 2, np.random.default_rng(0), backend=backend)
     vision.set_field_params(total_delay_s=[0.0, 0.1])
     vision.observe(0.0, np.ones((2, 3)), np.ones((2, 2, 3)))
     (fr,) = vision.poll(0.0)
@@ -237,9 +249,9 @@ def test_absent_rows_are_blank() -> None:
     assert vision.pending.tolist() == [0, 1]
 
 
-def test_subsets() -> None:
+def test_subsets(backend: str) -> None:
     k, n = 4, 2
-    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0))
+    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0), backend=backend)
     sub = np.array([3, 1])
     ball = np.array([[1.0, 2.0, H0], [3.0, 4.0, H0]])
     pose = np.arange(2 * n * 3, dtype=np.float64).reshape(2, n, 3) * 0.1
@@ -262,9 +274,9 @@ def test_subsets() -> None:
     assert vision.poll(10.0, fields=np.array([], dtype=np.intp)) == []
 
 
-def test_reset_of_a_subset() -> None:
+def test_reset_of_a_subset(backend: str) -> None:
     k, n = 3, 1
-    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0))
+    vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(0), backend=backend)
     ball, pose = np.zeros((k, 3)), np.zeros((k, n, 3))
     for f in range(3):
         vision.observe(f * DT, ball, pose)
@@ -286,9 +298,9 @@ def test_reset_of_a_subset() -> None:
     assert vision.pending.tolist() == [0] * k and vision.frame_number.tolist() == [0] * k
 
 
-def test_ring_grows_and_keeps_order() -> None:
+def test_ring_grows_and_keeps_order(backend: str) -> None:
     k, n = 2, 1
-    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0))
+    vision = BatchVision(VisionConfig.noiseless(), k, n, np.random.default_rng(0), backend=backend)
     cap = vision.capacity
     ball, pose = np.zeros((k, 3)), np.zeros((k, n, 3))
     frames_in = 3 * cap + 1  # never polled: the ring must grow
@@ -321,8 +333,8 @@ def test_ring_grows_and_keeps_order() -> None:
 @pytest.mark.parametrize(
     "name", ["ball_sigma_m", "robot_sigma_m", "yaw_sigma_rad", "total_delay_s"]
 )
-def test_set_field_params_validation(name: str) -> None:
-    vision = BatchVision(VisionConfig.rc2021(), 3, 2, np.random.default_rng(0))
+def test_set_field_params_validation(name: str, backend: str) -> None:
+    vision = BatchVision(VisionConfig.rc2021(), 3, 2, np.random.default_rng(0), backend=backend)
     before = vision.field_params()
     with pytest.raises(ValueError, match=name):
         vision.set_field_params(np.array([0, 2]), **{name: np.array([0.01, -0.001])})
@@ -336,42 +348,233 @@ def test_set_field_params_validation(name: str) -> None:
     assert vision.field_params()[name].tolist() == [before[name][0], before[name][1], 0.5]
 
 
-def test_defaults_come_from_config() -> None:
+def test_defaults_come_from_config(backend: str) -> None:
     cfg = VisionConfig.rc2021(ball_sigma_m=0.002, transport_delay_s=0.02)
-    params = BatchVision(cfg, 2, 1, np.random.default_rng(0)).field_params()
+    params = BatchVision(cfg, 2, 1, np.random.default_rng(0), backend=backend).field_params()
     assert params["ball_sigma_m"].tolist() == [0.002, 0.002]
     assert params["robot_sigma_m"].tolist() == [cfg.robot_sigma_m] * 2
     assert params["yaw_sigma_rad"].tolist() == [cfg.yaw_sigma_rad] * 2
     assert params["total_delay_s"].tolist() == [cfg.total_delay_s] * 2
 
 
-def test_same_seed_same_frames() -> None:
+def test_same_seed_same_frames(backend: str) -> None:
     k, n = 3, 4
     cfg = VisionConfig.rc2021(robot_miss_probability=0.1)
     balls, robots = _trajectories(np.random.default_rng(1), k, n, 100, DT)
     runs = []
     for _ in range(2):
-        vision = BatchVision(cfg, k, n, np.random.default_rng(42))
+        vision = BatchVision(cfg, k, n, np.random.default_rng(42), backend=backend)
         vision.set_field_params(ball_sigma_m=[0.001, 0.002, 0.003])
         out = []
         for s in range(100):
             f = np.array([0, 2]) if s % 3 else None
             sel = slice(None) if f is None else f
             vision.observe(s * DT, balls[s, sel], robots[s, sel], fields=f)
-            out.extend(vision.poll(s * DT))
+            out.extend(fr.copy() for fr in vision.poll(s * DT))
         runs.append(out)
     a, b = runs
     assert len(a) == len(b) > 0
     for fa, fb in zip(a, b, strict=True):
-        for name in VisionFrames.__dataclass_fields__:
+        for name in NAMES:
             np.testing.assert_array_equal(getattr(fa, name), getattr(fb, name))
 
 
-def test_input_validation() -> None:
-    vision = BatchVision(VisionConfig.rc2021(), 2, 3, np.random.default_rng(0))
+def test_input_validation(backend: str) -> None:
+    vision = BatchVision(VisionConfig.rc2021(), 2, 3, np.random.default_rng(0), backend=backend)
     with pytest.raises(ValueError, match="robot_pose"):
         vision.observe(0.0, np.zeros((2, 3)), np.zeros((2, 2, 3)))
     with pytest.raises(ValueError, match="fields"):
         vision.poll(0.0, fields=np.zeros((1, 1), dtype=np.intp))
     with pytest.raises(TypeError):
         BatchVision(VisionConfig.rc2021(), 2, 3, 0)  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------- C == NumPy
+
+SPECIAL_YAWS = np.array(
+    [math.pi, -math.pi, 0.0, -0.0, 3 * math.pi, -3 * math.pi, 2 * math.pi, -2 * math.pi, 1e6]
+    + [math.nextafter(math.pi, 0.0), math.nextafter(-math.pi, -4.0), -1e-300, 7.0, -7.0]
+)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit (NaN payloads and signed zeros included)."""
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _state(v: BatchVision) -> list[np.ndarray]:
+    return [
+        v._head,
+        v._count,
+        v._frame_number,
+        v._last_capture,
+        v._times,
+        v._fnum,
+        v._meas,
+        v._seen,
+    ]
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        VisionConfig.rc2021(robot_miss_probability=0.1, yaw_sigma_rad=0.3),
+        VisionConfig.rc2021(),  # ball misses only
+        VisionConfig.noiseless(processing_delay_s=0.005),
+        VisionConfig.rc2021(ball_miss_probability=0.0, camera_xy_m=(1.0, -0.5)),
+    ],
+    ids=["misses", "ball-misses", "noiseless", "no-misses"],
+)
+@pytest.mark.parametrize("n", [3, 0])
+def test_c_backend_equals_numpy_bit_for_bit(cfg: VisionConfig, n: int) -> None:
+    """Random field subsets (negative indices too), scalar and per-field times, skipped and
+    partial polls (several rounds), delay changes and ring growth, resets, special yaws
+    (+-pi, +-0, multiples of 2 pi, huge, NaN, inf), balls in the air: the same frames and
+    the same state, bit for bit."""
+    k, steps = 5, 400
+    vis = [BatchVision(cfg, k, n, np.random.default_rng(7), backend=b) for b in ("numpy", "c")]
+    assert [v.backend for v in vis] == ["numpy", "c"]
+    balls, robots = _trajectories(np.random.default_rng(8), k, max(n, 1), steps, DT)
+    robots = robots[:, :, :n]
+    rng = np.random.default_rng(9)
+    if n:
+        hit = rng.random((steps, k, n)) < 0.1
+        robots[..., 2][hit] = rng.choice(SPECIAL_YAWS, int(hit.sum()))
+        robots[50, 1, 0, 2] = np.nan
+        robots[60, 2, n - 1, 2] = np.inf
+    balls[70, 3] = [np.nan, 0.0, np.nan]  # NaN height: not projected
+    delays = np.array([0.0, 0.02, 0.045, 0.1, 0.03])
+    for v in vis:
+        v.set_field_params(
+            ball_sigma_m=[0.001, 0.0, 0.002, 0.001, 0.003],
+            yaw_sigma_rad=[0.3, 0.0, 0.01, 0.2, 0.05],
+            total_delay_s=delays,
+        )
+    grown = multi = 0
+    for s in range(steps):
+        mode = rng.integers(5)
+        f = None if mode < 2 else rng.permutation(k)[: rng.integers(0, k + 1)]
+        if f is not None and f.size and mode == 4:
+            f[0] -= k  # a negative index counts from the end
+        sel = slice(None) if f is None else f
+        t = s * DT + (rng.uniform(0.0, 0.004, k) if mode != 1 else 0.0)
+        t_obs = t if np.ndim(t) == 0 else t[sel]
+        for v in vis:
+            v.observe(t_obs, balls[s, sel], robots[s, sel], fields=f)
+        if s == 150:  # longer delays: the ring grows with frames in flight
+            for v in vis:
+                v.set_field_params(np.array([3, 0]), total_delay_s=[0.5, 0.25])
+        if s == 250:
+            for v in vis:
+                v.reset(np.array([1, 4]))
+                v.set_field_params(None, robot_sigma_m=0.0, ball_sigma_m=0.0, yaw_sigma_rad=0.0)
+        if s == 300:
+            for v in vis:
+                v.set_field_params(None, yaw_sigma_rad=0.1)
+        if rng.random() < 0.3:
+            continue  # frames pile up: several rounds in a later poll
+        g = None if rng.random() < 0.7 else rng.permutation(k)[: rng.integers(1, k + 1)]
+        t_poll = s * DT if rng.random() < 0.5 else (t if np.ndim(t) else np.full(k, t))
+        if g is not None and np.ndim(t_poll):
+            t_poll = t_poll[g]
+        out = [v.poll(t_poll, fields=g) for v in vis]
+        assert len(out[0]) == len(out[1])
+        multi += len(out[0]) > 1
+        for fa, fb in zip(*out, strict=True):
+            for name in NAMES:
+                assert _same(getattr(fa, name), getattr(fb, name)), (s, name)
+        for a, b in zip(*map(_state, vis), strict=True):
+            assert _same(a, b), s
+        grown = max(grown, vis[1].capacity)
+    assert vis[0].capacity == vis[1].capacity == grown > 5 and multi > 10
+
+
+def test_c_poll_reuses_its_buffers() -> None:
+    """The C backend's frames are overwritten by the next poll; copy() keeps one."""
+    vision = BatchVision(VisionConfig.noiseless(), 2, 1, np.random.default_rng(0), backend="c")
+    vision.observe(0.0, np.ones((2, 2)), np.ones((2, 1, 3)))
+    (first,) = vision.poll(0.0)
+    kept = first.copy()
+    vision.observe(DT, 2 * np.ones((2, 2)), np.ones((2, 1, 3)))
+    (second,) = vision.poll(DT)
+    assert second.ball_xy is first.ball_xy and (first.ball_xy == 2.0).all()
+    assert (kept.ball_xy == 1.0).all() and kept.frame_number.tolist() == [0, 0]
+    assert not np.shares_memory(kept.ball_xy, second.ball_xy)
+
+
+def test_c_backend_checks_field_indices() -> None:
+    for b in ("numpy", "c"):
+        vision = BatchVision(VisionConfig.rc2021(), 3, 1, np.random.default_rng(0), backend=b)
+        with pytest.raises(IndexError):
+            vision.observe(0.0, np.zeros((1, 3)), np.zeros((1, 1, 3)), fields=np.array([3]))
+        with pytest.raises(IndexError):
+            vision.poll(0.0, fields=np.array([-4]))
+
+
+def test_auto_backend_falls_back_to_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    def fail() -> None:
+        raise _frame_native.FrameBuildError("no compiler")
+
+    monkeypatch.setattr(_frame_native, "load", fail)
+    with pytest.warns(RuntimeWarning, match="NumPy"):
+        vision = BatchVision(VisionConfig.rc2021(), 2, 1, np.random.default_rng(0))
+    assert vision.backend == "numpy"
+    with pytest.raises(_frame_native.FrameBuildError):
+        BatchVision(VisionConfig.rc2021(), 2, 1, np.random.default_rng(0), backend="c")
+    with pytest.raises(ValueError, match="backend"):
+        BatchVision(VisionConfig.rc2021(), 2, 1, np.random.default_rng(0), backend="cuda")
+
+
+def test_c_mod_is_numpys() -> None:
+    """pl_mod (the C yaw wrap) is np.mod, signed zeros and specials included."""
+    lib = _frame_native.load()
+    two_pi = 2.0 * math.pi
+    values = np.r_[
+        SPECIAL_YAWS,
+        SPECIAL_YAWS + math.pi,
+        -SPECIAL_YAWS,
+        [np.nan, np.inf, -np.inf, 5e-324, -5e-324, 1e300, -1e300, two_pi, -two_pi],
+        np.random.default_rng(0).uniform(-50.0, 50.0, 200),
+    ]
+    for b in (two_pi, -two_pi, 1.0, -1.0):
+        want = np.mod(values, b)
+        got = np.array([lib.pl_mod(float(a), b) for a in values])
+        assert _same(got, want), b
+    assert math.copysign(1.0, lib.pl_mod(-0.0, two_pi)) == 1.0
+    assert math.copysign(1.0, lib.pl_mod(-two_pi, two_pi)) == 1.0
+    assert math.copysign(1.0, lib.pl_mod(0.0, -two_pi)) == -1.0
+
+
+def test_c_backend_takes_any_input_layout() -> None:
+    """Strided, Fortran-ordered, read-only, broadcast and unaligned inputs: the frames of
+    contiguous ones (the C backend reads strides or copies)."""
+    k, n = 3, 2
+    rng = np.random.default_rng(0)
+    ball = np.c_[rng.uniform(-1, 1, (k, 2)), [H0, 0.4, 0.0]]
+    pose = rng.uniform(-4.0, 4.0, (k, n, 3))
+    raw = np.zeros(ball.nbytes + 1, np.uint8)[1:].view(np.float64).reshape(k, 3)
+    raw[:] = ball
+    frozen = pose.copy()
+    frozen.flags.writeable = False
+    wide = np.zeros((k, 7))
+    wide[:, 2:5] = ball
+    layouts = [
+        (ball, pose),
+        (np.asfortranarray(ball), np.asfortranarray(pose)),
+        (raw, frozen),
+        (wide[:, 2:5], np.repeat(pose, 2, axis=1)[:, ::2]),
+        (np.broadcast_to(ball[:1], (k, 3)), np.broadcast_to(pose[:1], (k, n, 3))),
+    ]
+    ref = None
+    for i, (b, p) in enumerate(layouts):
+        frames = []
+        for backend in ("numpy", "c"):
+            vision = BatchVision(VisionConfig.rc2021(), k, n, np.random.default_rng(1), backend)
+            vision.observe(np.zeros(k)[::-1], b, p)
+            frames.append(vision.poll(1.0)[0])
+        for name in NAMES:
+            assert _same(getattr(frames[0], name), getattr(frames[1], name)), (i, name)
+        if i < 4:
+            ref = ref or frames[1].copy()
+            for name in NAMES:
+                assert _same(getattr(ref, name), getattr(frames[1], name)), (i, name)
