@@ -3,7 +3,10 @@
 SB3 steps its own ``VecEnv`` interface; our batched envs (:mod:`envs.vector`) are Gymnasium
 ``VectorEnv`` s with ``SAME_STEP`` autoreset. :class:`BatchedVecEnv` translates: ``done =
 terminated or truncated``, one info dict per field with SB3's ``terminal_observation`` and
-``TimeLimit.truncated`` where an episode ended, the reward terms and metrics of the field.
+``TimeLimit.truncated`` where an episode ended. The env's per-field info arrays (reward terms
+and metrics) go into a sub-env's dict when its episode ends (the episode's last values:
+``success``, ``outcome`` ...), and every step only for the keys named in ``info_keys``:
+building hundreds of dicts of a dozen entries each step would cost more than the step.
 The envs' seeding follows SB3's: ``seed(s)`` makes the next :meth:`reset` seed field ``i``
 with ``s + i``.
 """
@@ -25,18 +28,21 @@ class BatchedVecEnv(SB3VecEnv):
 
     Args:
         env: the vector env (for example :class:`envs.vector.DynamicKickVectorEnv`).
+        info_keys: info keys copied into every sub-env's dict at every step (all keys are
+            copied at the end of an episode).
 
     Raises:
         ValueError: the env does not autoreset in the same step.
     """
 
-    def __init__(self, env: VectorEnv) -> None:
+    def __init__(self, env: VectorEnv, info_keys: Sequence[str] = ()) -> None:
         mode = env.metadata.get("autoreset_mode")
         if mode != AutoresetMode.SAME_STEP:
             raise ValueError(f"BatchedVecEnv needs SAME_STEP autoreset, the env has {mode!r}")
         self.env = env
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
         self._actions: np.ndarray | None = None
+        self.info_keys = tuple(info_keys)
 
     def reset(self) -> np.ndarray:
         seed = self._seeds[0] if self._seeds else None
@@ -55,16 +61,18 @@ class BatchedVecEnv(SB3VecEnv):
         self._actions = None
         done = terminated | truncated
         final = infos.get("final_obs")
-        per_field: list[dict[str, Any]] = []
         keys = [k for k in infos if not k.startswith("_") and k != "final_obs"]
-        for i in range(self.num_envs):
-            info = {
-                k: infos[k][i].item() if hasattr(infos[k][i], "item") else infos[k][i] for k in keys
-            }
-            if done[i]:
-                info["terminal_observation"] = final[i]
-                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            per_field.append(info)
+        every = {k: infos[k].tolist() for k in self.info_keys if k in infos}
+        per_field: list[dict[str, Any]] = [
+            {k: v[i] for k, v in every.items()} for i in range(self.num_envs)
+        ]
+        for i in np.flatnonzero(done).tolist():
+            info = per_field[i]
+            for k in keys:
+                v = infos[k][i]
+                info[k] = v.item() if isinstance(v, np.generic) else v
+            info["terminal_observation"] = final[i]
+            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, np.asarray(reward, dtype=np.float32), done, per_field
 
     def close(self) -> None:

@@ -26,8 +26,13 @@ def test_episodes_end_with_sb3_conventions():
             assert info["terminal_observation"].shape == obs[i].shape
             assert not np.array_equal(info["terminal_observation"], obs[i])  # obs: new episode
             assert info["TimeLimit.truncated"] == (not info["kicked"] and frame + 1 >= 15)
-        assert set(infos[0]) >= {"reward_approach", "success", "time_s"}
+            assert {"reward_approach", "success", "time_s"} <= set(info)
+        assert all(not info or "terminal_observation" in info for info in infos)
     assert ends >= 6
+    every = BatchedVecEnv(DynamicKickVectorEnv(2), info_keys=("time_s",))
+    every.reset()
+    _, _, _, infos = every.step(np.zeros((2, 6), np.float32))
+    assert [info["time_s"] for info in infos] == [1 / 60, 1 / 60]
     with pytest.raises(AttributeError, match="share one core"):
         vec.set_attr("max_frames", 3)
     assert vec.get_attr("max_frames") == [15, 15, 15]
