@@ -31,7 +31,7 @@ from envs.field_config import FieldConfig
 from envs.world import home_poses
 from firmware_model.config import KICK_POWER_MAX
 from firmware_model.packet import KICK_ARM, RobotCommand
-from host.world import BLUE, WorldArrays
+from host.world import BLUE, YELLOW, WorldArrays
 
 __all__ = [
     "BALL_IN_PLAY",
@@ -272,6 +272,96 @@ def touch_line_crossing(
         return float(xy[0])
     f = (line - y0) / (y1 - y0)
     return float(prev_xy[0] + f * (xy[0] - prev_xy[0]))
+
+
+RESTART_BALL_GAP_M = 0.01
+"""At a restart, the awarded team's robots keep at least this gap between hull and ball."""
+
+
+def restart_placement(
+    over_touch_line: bool,
+    prev_ball_xy: np.ndarray,
+    ball: np.ndarray,
+    toucher_team: int,
+    field: FieldConfig,
+    ball_radius_m: float,
+    corner_inset_m: float,
+) -> tuple[str, tuple[float, float], int]:
+    """Where and to whom the ball goes after it left the field without a goal.
+
+    Over a touch line: a throw-in where it crossed (kept ``corner_inset_m`` from the corners)
+    for the team that did not touch it last (the team defending that half when nobody did).
+    Over a goal line: a corner kick for the attackers when the defenders touched it last,
+    else a goal kick for the defenders, from the spot ``corner_inset_m`` inside that corner.
+
+    Args:
+        over_touch_line: the ball went over a touch line (else a goal line, not in goal).
+        prev_ball_xy: (2,) the ball's position at the previous frame.
+        ball: the ball now, ``(x, y, ...)``.
+        toucher_team: team code of the last robot that touched it, -1 for none.
+        field, ball_radius_m, corner_inset_m: the geometry.
+
+    Returns:
+        ``(kind, spot, award)``: ``"throw_in"``, ``"corner_kick"`` or ``"goal_kick"``, the
+        ball's spot and the team awarded the ball.
+    """
+    hl, hw = field.half_length_m, field.half_width_m
+    inset = corner_inset_m
+    if over_touch_line:
+        x = touch_line_crossing(prev_ball_xy, ball[:2], field, ball_radius_m)
+        spot = (float(np.clip(x, -hl + inset, hl - inset)), math.copysign(hw, ball[1]))
+        if toucher_team < 0:
+            award = BLUE if spot[0] < 0 else YELLOW  # the team defending that half
+        else:
+            award = 1 - toucher_team
+        return "throw_in", spot, award
+    side = 1.0 if ball[0] > 0 else -1.0
+    defending = YELLOW if side > 0 else BLUE
+    spot = (side * (hl - inset), math.copysign(hw - inset, ball[1]))
+    if toucher_team == defending:
+        return "corner_kick", spot, 1 - defending
+    return "goal_kick", spot, defending
+
+
+def restart_clearance(
+    spot: tuple[float, float],
+    poses: np.ndarray,
+    teams: np.ndarray,
+    award: int,
+    clearance_m: float,
+    robot_radius_m: float,
+    ball_radius_m: float,
+    field: FieldConfig,
+) -> dict[int, tuple[float, float, float]]:
+    """The robots to move before a restart at ``spot``, and where: every robot of the other
+    team closer than ``clearance_m`` to the spot, and of the awarded team closer than its
+    hull plus the ball plus :data:`RESTART_BALL_GAP_M`, is pushed straight away from the
+    spot to that distance (kept inside the walls), its heading kept.
+
+    Args:
+        poses: (n, 3) world ``(x, y, yaw)`` of the robots.
+        teams: (n,) team codes.
+
+    Returns:
+        ``{row: (x, y, yaw)}`` of the robots that move.
+    """
+    bx, by = spot
+    lim_x = field.wall_inner_x_m - robot_radius_m
+    lim_y = field.wall_inner_y_m - robot_radius_m
+    own_way = robot_radius_m + ball_radius_m + RESTART_BALL_GAP_M
+    moved: dict[int, tuple[float, float, float]] = {}
+    for k, ((px, py, yaw), team) in enumerate(zip(poses.tolist(), teams.tolist(), strict=True)):
+        need = own_way if team == award else clearance_m
+        dx, dy = px - bx, py - by
+        d = math.hypot(dx, dy)
+        if d >= need:
+            continue
+        if d < 1e-9:  # exactly on the spot: move towards the field centre
+            dx, dy, d = -bx, -by, math.hypot(bx, by) or 1.0
+        x = float(np.clip(bx + dx / d * need, -lim_x, lim_x))
+        y = float(np.clip(by + dy / d * need, -lim_y, lim_y))
+        moved[k] = (x, y, yaw)
+    return moved
 
 
 # ---------------------------------------------------------------------------------- drivers

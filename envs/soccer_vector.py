@@ -21,9 +21,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from envs import scenarios as S
-from envs.batch import BatchCore
+from envs.batch import BatchCore, field_generators
 from envs.common import reset_prior, resolve_prior
-from envs.ssl_soccer_v0 import RESTART_BALL_GAP_M, BallTouches, SSLSoccerEnv
+from envs.ssl_soccer_v0 import BallTouches, SSLSoccerEnv
 from firmware_model.firmware import CMD_FIELDS
 from host.action import (
     ACTION_SIZE,
@@ -293,11 +293,7 @@ class SoccerVectorEnv(VectorEnv):
         accepted and unused."""
         k = self.n_fields
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(k)]
-            if len(seeds) != k:
-                raise ValueError(f"expected {k} seeds, got {len(seeds)}")
-            self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
-            self.core.seed(int(seeds[0]))
+            self._rngs = field_generators(self.core, seed, k)
         idx = np.arange(k)
         self._reset_fields(idx)
         self._world = self.core.world_state()
@@ -658,48 +654,31 @@ class SoccerVectorEnv(VectorEnv):
 
     def _restart_out(self, i: int, status: int, ball: np.ndarray) -> tuple[str, int]:
         """SSLSoccerEnv's throw-in / corner kick / goal kick placement on field ``i``."""
-        hl, hw = self.field.half_length_m, self.field.half_width_m
-        inset = self.corner_inset_m
         last = int(self._last_touch[i])
-        toucher = int(self._team[last]) if last >= 0 else -1
-        if status == _TOUCH:
-            x = S.touch_line_crossing(
-                self._prev_ball[i, :2], ball[:2], self.field, self._ball_radius
-            )
-            spot = (float(np.clip(x, -hl + inset, hl - inset)), math.copysign(hw, ball[1]))
-            award = (BLUE if spot[0] < 0 else YELLOW) if toucher < 0 else 1 - toucher
-            kind = "throw_in"
-        else:
-            side = 1.0 if ball[0] > 0 else -1.0
-            defending = YELLOW if side > 0 else BLUE
-            spot = (side * (hl - inset), math.copysign(hw - inset, ball[1]))
-            if toucher == defending:
-                award, kind = 1 - defending, "corner_kick"
-            else:
-                award, kind = defending, "goal_kick"
+        kind, spot, award = S.restart_placement(
+            status == _TOUCH,
+            self._prev_ball[i, :2],
+            ball,
+            int(self._team[last]) if last >= 0 else -1,
+            self.field,
+            self._ball_radius,
+            self.corner_inset_m,
+        )
         self._place(i, spot, award)
         return kind, award
 
     def _place(self, i: int, spot: tuple[float, float], award: int) -> None:
         """Ball still at ``spot`` on field ``i``, robots cleared around it (SSLSoccerEnv)."""
-        q = self.core.qpos[i, : 3 * self._n].reshape(self._n, 3)
-        bx, by = spot
-        r = self._robot_radius
-        lim_x = self.field.wall_inner_x_m - r
-        lim_y = self.field.wall_inner_y_m - r
-        own_way = r + self._ball_radius + RESTART_BALL_GAP_M
-        moved: dict[int, tuple[float, float, float]] = {}
-        for k in range(self._n):
-            need = own_way if self._team[k] == award else self.restart_clearance_m
-            dx, dy = float(q[k, 0]) - bx, float(q[k, 1]) - by
-            d = math.hypot(dx, dy)
-            if d >= need:
-                continue
-            if d < 1e-9:  # exactly on the spot: move towards the field centre
-                dx, dy, d = -bx, -by, math.hypot(bx, by) or 1.0
-            x = float(np.clip(bx + dx / d * need, -lim_x, lim_x))
-            y = float(np.clip(by + dy / d * need, -lim_y, lim_y))
-            moved[k] = (x, y, float(q[k, 2]))
+        moved = S.restart_clearance(
+            spot,
+            self.core.qpos[i, : 3 * self._n].reshape(self._n, 3),
+            self._team,
+            award,
+            self.restart_clearance_m,
+            self._robot_radius,
+            self._ball_radius,
+            self.field,
+        )
         self.place_ball(i, spot, robots=moved)
 
     def _restart_kickoff(self, i: int) -> None:

@@ -42,8 +42,7 @@ REWARD_TERMS: dict[str, tuple[str, ...]] = {
 }
 """Reward term names per scenario; ``info["reward_<name>"]`` for each, summing to the reward."""
 
-RESTART_BALL_GAP_M = 0.01
-"""At a restart, the awarded team's robots keep at least this gap between hull and ball."""
+RESTART_BALL_GAP_M = S.RESTART_BALL_GAP_M
 
 _SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
     "throw_in": {"n_blue": 3, "n_yellow": 2, "controlled": ("blue",), "max_frames": 300},
@@ -948,48 +947,36 @@ class SSLSoccerEnv(ParallelEnv):
 
     def _restart_out(self, status: str, ball: np.ndarray) -> tuple[str, int]:
         """Place the ball for a throw-in, corner kick or goal kick; return which, and the
-        team awarded the ball."""
-        hl, hw = self.field.half_length_m, self.field.half_width_m
-        inset = self.corner_inset_m
+        team awarded the ball (:func:`envs.scenarios.restart_placement`)."""
         toucher = int(self._team[self._last_touch]) if self._last_touch >= 0 else -1
-        if status == S.OVER_TOUCH_LINE:
-            x = S.touch_line_crossing(self._prev_ball[:2], ball[:2], self.field, self._ball_radius)
-            spot = (float(np.clip(x, -hl + inset, hl - inset)), math.copysign(hw, ball[1]))
-            if toucher < 0:
-                award = BLUE if spot[0] < 0 else YELLOW  # the team defending that half
-            else:
-                award = 1 - toucher
-            kind = "throw_in"
-        else:
-            side = 1.0 if ball[0] > 0 else -1.0
-            defending = YELLOW if side > 0 else BLUE
-            spot = (side * (hl - inset), math.copysign(hw - inset, ball[1]))
-            if toucher == defending:
-                award, kind = 1 - defending, "corner_kick"
-            else:
-                award, kind = defending, "goal_kick"
+        kind, spot, award = S.restart_placement(
+            status == S.OVER_TOUCH_LINE,
+            self._prev_ball[:2],
+            ball,
+            toucher,
+            self.field,
+            self._ball_radius,
+            self.corner_inset_m,
+        )
         self._place(spot, award)
         return kind, award
 
     def _place(self, spot: tuple[float, float], award: int) -> None:
-        """Put the ball still at ``spot`` and clear the robots around it (class docstring)."""
+        """Put the ball still at ``spot`` and clear the robots around it (class docstring,
+        :func:`envs.scenarios.restart_clearance`)."""
         core, data = self.core, self.core.data
-        q = core.world.robot_qpos(data)
-        bx, by = spot
-        lim_x = self.field.wall_inner_x_m - self._robot_radius
-        lim_y = self.field.wall_inner_y_m - self._robot_radius
-        own_way = self._robot_radius + self._ball_radius + RESTART_BALL_GAP_M
-        for k in range(self._n):
-            need = own_way if self._team[k] == award else self.restart_clearance_m
-            dx, dy = q[k, 0] - bx, q[k, 1] - by
-            d = math.hypot(dx, dy)
-            if d >= need:
-                continue
-            if d < 1e-9:  # exactly on the spot: move towards the field centre
-                dx, dy, d = -bx, -by, math.hypot(bx, by) or 1.0
-            x = float(np.clip(bx + dx / d * need, -lim_x, lim_x))
-            y = float(np.clip(by + dy / d * need, -lim_y, lim_y))
-            core.world.set_robot(data, k, (x, y, float(q[k, 2])))
+        moved = S.restart_clearance(
+            spot,
+            core.world.robot_qpos(data),
+            self._team,
+            award,
+            self.restart_clearance_m,
+            self._robot_radius,
+            self._ball_radius,
+            self.field,
+        )
+        for k, pose in moved.items():
+            core.world.set_robot(data, k, pose)
         self._set_ball(spot)
 
     def _restart_kickoff(self) -> None:

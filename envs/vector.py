@@ -35,19 +35,17 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.batch import BatchCore
-from envs.common import known_priors, reset_prior, sample_range
-from envs.core import SimConfig
-from envs.skills import Range, dynamic_kick_layout
+from envs.batch import BatchCore, field_generators
+from envs.common import known_priors, reset_prior
+from envs.skills import DynamicKickEnv, dynamic_kick_layout
 from firmware_model.config import FRAME_RATE_HZ
 from host.action import (
     ACTION_SIZE,
-    ActionConfig,
     actions_to_command_rows,
     command_rows_to_actions,
     command_to_row,
 )
-from host.observation import ObservationSpec, build_observations_batch
+from host.observation import build_observations_batch
 
 __all__ = ["DynamicKickVectorEnv"]
 
@@ -62,8 +60,8 @@ class DynamicKickVectorEnv(VectorEnv):
     """``RoboDragons/DynamicKick-v0`` on ``num_envs`` fields of one batched core.
 
     Every keyword of :class:`envs.skills.DynamicKickEnv` is accepted with the same meaning
-    (``render_mode`` only as None). ``prior`` is a name of :func:`envs.common.known_priors`
-    (each field gets its own instance) or None.
+    and checked by it (``render_mode`` only as None). ``prior`` is a name of
+    :func:`envs.common.known_priors` (each field gets its own instance) or None.
 
     Args:
         num_envs: fields (>= 1).
@@ -71,78 +69,33 @@ class DynamicKickVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(
-        self,
-        num_envs: int = 8,
-        *,
-        ball_speed: Range = (0.5, 2.0),
-        ball_angle_deg: Range = (-30.0, 30.0),
-        ball_distance_m: Range = (0.4, 1.0),
-        ball_offset_deg: Range = (-30.0, 30.0),
-        target_distance_m: Range = (2.5, 4.0),
-        robot_yaw_deg: Range = (-90.0, 90.0),
-        success_angle_rad: float = 0.1,
-        min_kick_speed: float = 1.0,
-        reward_approach_weight: float = 1.0,
-        reward_face_weight: float = 0.5,
-        reward_kick_weight: float = 2.0,
-        reward_success_weight: float = 10.0,
-        reward_time_weight: float = -0.01,
-        prior: str | None = None,
-        residual_scale: float = 0.5,
-        max_episode_seconds: float = 4.0,
-        sim_config: SimConfig | None = None,
-        action_config: ActionConfig | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        if render_mode is not None:
+    def __init__(self, num_envs: int = 8, **kwargs: Any) -> None:
+        if kwargs.get("render_mode") is not None:
             raise ValueError("DynamicKickVectorEnv does not render; use DynamicKickEnv")
-        if not max_episode_seconds > 0:
-            raise ValueError(f"max_episode_seconds must be > 0, got {max_episode_seconds!r}")
-        if prior is not None and prior not in known_priors():
-            raise ValueError(f"unknown prior {prior!r}; known: {sorted(known_priors())}")
-        base = sim_config if sim_config is not None else SimConfig()
-        self.sim_config = SimConfig(
-            **{
-                **{f: getattr(base, f) for f in base.__dataclass_fields__},
-                "n_blue": 1,
-                "n_yellow": 0,
-            }
-        )
+        prior = kwargs.get("prior")
+        if prior is not None and not isinstance(prior, str):
+            raise ValueError(
+                "DynamicKickVectorEnv takes a prior by name (each field gets its own "
+                f"instance); known: {sorted(known_priors())}"
+            )
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        # the scalar env validates every keyword and holds the spec: one source of truth
+        spec = DynamicKickEnv(**kwargs)
+        self.sim_config = spec.sim_config
         self.num_envs = k = int(num_envs)
         self.core = BatchCore(self.sim_config, k, np.random.default_rng())
-        self.field = self.sim_config.field
-        self.max_frames = int(round(max_episode_seconds * FRAME_RATE_HZ))
-        self.action_config = action_config if action_config is not None else ActionConfig()
-        self.residual_scale = float(residual_scale)
+        self.field = spec.field
+        self.max_frames = spec.max_frames
+        self.action_config = spec.controller.action
+        self.residual_scale = spec.controller.residual_scale
         self.priors = None if prior is None else [known_priors()[prior]() for _ in range(k)]
-        self.obs_spec = ObservationSpec(
-            n_team=0,
-            n_opp=0,
-            prior=self.priors is not None,
-            half_length_m=self.field.half_length_m,
-            half_width_m=self.field.half_width_m,
-        )
-        self.starts = {
-            "ball_speed": ball_speed,
-            "ball_angle_deg": ball_angle_deg,
-            "ball_distance_m": ball_distance_m,
-            "ball_offset_deg": ball_offset_deg,
-            "target_distance_m": target_distance_m,
-            "robot_yaw_deg": robot_yaw_deg,
-        }
-        check = np.random.default_rng(0)
-        for name, value in self.starts.items():
-            sample_range(check, value, name)
-        self.success_angle_rad = float(success_angle_rad)
-        self.min_kick_speed = float(min_kick_speed)
-        self.weights = {
-            "approach": float(reward_approach_weight),
-            "face": float(reward_face_weight),
-            "kick": float(reward_kick_weight),
-            "success": float(reward_success_weight),
-            "time": float(reward_time_weight),
-        }
+        self.obs_spec = spec.obs_spec
+        self.starts = dict(spec.starts)
+        self.success_angle_rad = spec.success_angle_rad
+        self.min_kick_speed = spec.min_kick_speed
+        self.weights = dict(spec.weights)
+        spec.close()
         self.single_action_space = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
         self.single_observation_space = spaces.Box(
             -np.inf, np.inf, (self.obs_spec.size,), np.float32
@@ -197,11 +150,7 @@ class DynamicKickVectorEnv(VectorEnv):
         """Start an episode on every field (see the module docstring for the seeding)."""
         k = self.num_envs
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(k)]
-            if len(seeds) != k:
-                raise ValueError(f"expected {k} seeds, got {len(seeds)}")
-            self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
-            self.core.seed(int(seeds[0]))
+            self._rngs = field_generators(self.core, seed, k)
         self._reset_fields(np.arange(k))
         self._world = self.core.world_state()
         self._started = True
