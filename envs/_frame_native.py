@@ -8,12 +8,10 @@ CFLAGS`, so that both give the same bits) against the headers of the installed `
 package, and linked to that package's ``libmujoco`` by absolute path with an rpath to its
 directory: the library the Python bindings have loaded already, found by its soname.
 
-On first use the library is built with ``$CC`` (default ``cc``) into ``envs/_build/
-frame_<hash>.so``, the hash covering the four sources, the compiler, its flags, the mujoco
-version and paths, so that an edit or a mujoco upgrade triggers a rebuild; when that
-directory is not writable it goes to the user cache (``$XDG_CACHE_HOME/robodragons-rl`` or
-``~/.cache/robodragons-rl``). The compiler writes a temporary file that is renamed into
-place, so that parallel test workers may build at once.
+It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`:
+``envs/_build/frame_<hash>.so`` or the user cache, built atomically on first use), the hash
+covering the six sources, the whole compiler command (mujoco's paths included) and the mujoco
+version, so that an edit or a mujoco upgrade triggers a rebuild.
 
 The same library holds the batched core's host-side pipeline (``csrc/pipeline.c``: the
 vision capture and poll of :class:`~envs.vision_batch.BatchVision`, the radio queue of
@@ -29,9 +27,6 @@ structures that :mod:`envs.ball` uses whichever backend steps.
 from __future__ import annotations
 
 import ctypes
-import functools
-import hashlib
-import platform
 import sys
 from pathlib import Path
 
@@ -77,7 +72,7 @@ _f64 = ctypes.c_double
 _ptr = ctypes.c_void_p
 
 
-class FrameBuildError(RuntimeError):
+class FrameBuildError(_fw_native.NativeBuildError):
     """The C frame loop could not be compiled or loaded."""
 
 
@@ -253,39 +248,68 @@ def mujoco_paths() -> tuple[Path, Path]:
     raise FrameBuildError(f"no libmujoco shared library in {root}")
 
 
-_compiler = _fw_native._compiler
+def _include_args() -> tuple[str, ...]:
+    include, _ = mujoco_paths()
+    return (f"-I{include}", f"-I{_FW_CSRC}")
 
 
-def _command(compiler: list[str], output: str) -> list[str]:
-    include, lib = mujoco_paths()
-    return [
-        *compiler,
-        *_fw_native.CFLAGS,
-        f"-I{include}",
-        f"-I{_FW_CSRC}",
-        "-o",
-        output,
-        *(str(src) for src in _SOURCES if src.suffix == ".c"),
-        str(lib),
-        f"-Wl,-rpath,{lib.parent}",
-        "-lm",
-    ]
+def _link_args() -> tuple[str, ...]:
+    _, lib = mujoco_paths()
+    return (str(lib), f"-Wl,-rpath,{lib.parent}")
 
 
-def _digest(compiler: list[str]) -> str:
-    h = hashlib.sha256()
-    for src in _SOURCES:
-        h.update(src.name.encode())
-        h.update(src.read_bytes())
-    h.update("\0".join(_command(compiler, "")).encode())
-    h.update(mujoco.__version__.encode())
-    h.update(platform.machine().encode())
-    h.update(platform.system().encode())
-    return h.hexdigest()[:16]
+def _mujoco_version() -> str:
+    return mujoco.__version__
 
 
-def _cache_dirs() -> list[Path]:
-    return _fw_native.cache_dirs(Path(__file__).resolve().parent)
+def _configure(lib: ctypes.CDLL) -> None:
+    _fw_native.bind(
+        lib,
+        {
+            "sim_header_version": (ctypes.c_int, []),
+            "sim_frame": (_i32, [_ptr, _i32]),
+            "sim_frame_batch": (None, [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr]),
+            "pl_mod": (_f64, [_f64, _f64]),
+            "pl_vision_observe": (
+                _i32,
+                [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _i32, _ptr, _i64, _i64],
+            ),
+            "pl_vision_poll": (_i32, [_ptr, _i32, _ptr, _ptr, _i64]),
+            "pl_radio_send": (_i32, [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _ptr]),
+            "pl_radio_stage": (_i32, [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
+        },
+    )
+    _fw_native.check_sizes(
+        lib,
+        FrameBuildError,
+        {
+            "sim_params_size": ctypes.sizeof(SimParams),
+            "sim_ball_size": ctypes.sizeof(SimBall),
+            "sim_kick_size": ctypes.sizeof(SimKick),
+            "sim_context_size": ctypes.sizeof(SimContext),
+            "sim_fw_params_size": ctypes.sizeof(_fw_native.Params),
+            "sim_fw_buffers_size": ctypes.sizeof(_fw_native.Buffers),
+            "pl_vision_size": ctypes.sizeof(PipelineVision),
+            "pl_radio_size": ctypes.sizeof(PipelineRadio),
+        },
+    )
+    header, runtime = lib.sim_header_version(), mujoco.mj_version()
+    if header != runtime:
+        raise FrameBuildError(f"built against mujoco headers {header}, mujoco {runtime} loaded")
+
+
+FRAME = _fw_native.NativeLibrary(
+    name="frame",
+    package_dir=Path(__file__).resolve().parent,
+    sources=_SOURCES,
+    configure=_configure,
+    error=FrameBuildError,
+    what="the frame loop",
+    compile_args=_include_args,
+    link_args=_link_args,
+    key=_mujoco_version,
+)
+"""The frame loop's library (``frame.c``, ``pipeline.c`` and the firmware's ``firmware.c``)."""
 
 
 def library_path() -> Path:
@@ -295,19 +319,9 @@ def library_path() -> Path:
     Raises:
         FrameBuildError: no writable cache directory, or no mujoco headers / library.
     """
-    return _fw_native.choose_path(
-        f"frame_{_digest(_compiler())}.so", _cache_dirs(), FrameBuildError
-    )
+    return FRAME.path()
 
 
-def _build(target: Path) -> None:
-    compiler = _compiler()
-    _fw_native.compile_library(
-        lambda out: _command(compiler, out), target, FrameBuildError, "the frame loop"
-    )
-
-
-@functools.lru_cache(maxsize=1)
 def load() -> ctypes.CDLL:
     """Compile (if needed) and load the frame loop; the result is cached per process.
 
@@ -319,58 +333,4 @@ def load() -> ctypes.CDLL:
         FrameBuildError: no compiler, a compile error, a struct layout mismatch, or headers
             of another mujoco version than the one loaded.
     """
-    target = library_path()
-    if not target.is_file():
-        _build(target)
-    try:
-        lib = ctypes.CDLL(str(target))
-    except OSError as exc:
-        raise FrameBuildError(f"cannot load {target}: {exc}") from exc
-    names = ("params", "ball", "kick", "context", "fw_params", "fw_buffers")
-    for name in names:
-        fn = getattr(lib, f"sim_{name}_size")
-        fn.restype = ctypes.c_size_t
-        fn.argtypes = []
-    lib.sim_header_version.restype = ctypes.c_int
-    lib.sim_header_version.argtypes = []
-    lib.sim_frame.restype = _i32
-    lib.sim_frame.argtypes = [_ptr, _i32]
-    lib.sim_frame_batch.restype = None
-    lib.sim_frame_batch.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr]
-    for name in ("vision", "radio"):
-        fn = getattr(lib, f"pl_{name}_size")
-        fn.restype = ctypes.c_size_t
-        fn.argtypes = []
-    lib.pl_mod.restype = _f64
-    lib.pl_mod.argtypes = [_f64, _f64]
-    lib.pl_vision_observe.restype = _i32
-    lib.pl_vision_observe.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _i32, _ptr, _i64, _i64]
-    lib.pl_vision_poll.restype = _i32
-    lib.pl_vision_poll.argtypes = [_ptr, _i32, _ptr, _ptr, _i64]
-    lib.pl_radio_send.restype = _i32
-    lib.pl_radio_send.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _ptr]
-    lib.pl_radio_stage.restype = _i32
-    lib.pl_radio_stage.argtypes = [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]
-    sizes = tuple(getattr(lib, f"sim_{name}_size")() for name in names) + (
-        lib.pl_vision_size(),
-        lib.pl_radio_size(),
-    )
-    expected = tuple(
-        ctypes.sizeof(s)
-        for s in (
-            SimParams,
-            SimBall,
-            SimKick,
-            SimContext,
-            _fw_native.Params,
-            _fw_native.Buffers,
-            PipelineVision,
-            PipelineRadio,
-        )
-    )
-    if sizes != expected:
-        raise FrameBuildError(f"struct layout mismatch: C {sizes}, ctypes {expected}")
-    header, runtime = lib.sim_header_version(), mujoco.mj_version()
-    if header != runtime:
-        raise FrameBuildError(f"built against mujoco headers {header}, mujoco {runtime} loaded")
-    return lib
+    return FRAME.load()

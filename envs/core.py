@@ -51,7 +51,6 @@ import ctypes
 import dataclasses
 import functools
 import math
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from dataclasses import field as _field
@@ -64,6 +63,7 @@ from envs.ball import BallPhysics
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig
 from envs.vision import VisionConfig, VisionModel
 from envs.world import World
+from firmware_model._native import select_backend
 from firmware_model.config import RadioConfig, RobotConfig, radio_preset
 from firmware_model.firmware import Firmware
 from firmware_model.frame import FrameDecoder, encode_frame
@@ -217,16 +217,9 @@ class SimCore:
         self._base = cfg
         self._lib = None
         if backend != "python":
-            try:
-                self._lib = _frame_native.load()
-            except _frame_native.FrameBuildError as exc:
-                if backend == "c":
-                    raise
-                warnings.warn(
-                    f"C frame loop unavailable, using the Python loop: {exc}",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
+            self._lib = select_backend(
+                backend, _frame_native.load, "C frame loop", fallback="the Python loop"
+            )
         self.backend = "python" if self._lib is None else "c"
         self._build(cfg, world)
 

@@ -64,7 +64,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-import warnings
 from dataclasses import dataclass
 from dataclasses import fields as dataclass_fields
 
@@ -72,6 +71,7 @@ import numpy as np
 
 from envs import _frame_native
 from envs.vision import VisionConfig
+from firmware_model._native import data_address, select_backend
 
 __all__ = ["BACKENDS", "BatchVision", "VisionFrames"]
 
@@ -81,18 +81,7 @@ _TIME_EPS = 1e-9  # the same tolerance as envs.vision (due and poll)
 _TWO_PI = 2.0 * math.pi
 _F64 = 8  # bytes per float64
 _INT32_MIN = -(2**31)  # pl_vision_poll's code for a field index out of range
-_addressof = ctypes.addressof
-_from_buffer = ctypes.c_char.from_buffer
-
-
-def _address(a: np.ndarray) -> int:
-    """The address of ``a``'s first element; ``a`` is not empty and its last axis is
-    contiguous (a writable row gives it without building ``a.ctypes``, the fast way)."""
-    row = a[(0,) * (a.ndim - 1)] if a.ndim > 1 else a
-    try:
-        return _addressof(_from_buffer(row))
-    except (TypeError, ValueError):  # read-only
-        return a.ctypes.data
+_address = data_address  # the address of an array's first element, the cheap way
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,18 +217,8 @@ class BatchVision:
     def _select_backend(self, backend: str) -> str:
         if backend == "numpy":
             return "numpy"
-        try:
-            self._lib = _frame_native.load()
-        except _frame_native.FrameBuildError as exc:
-            if backend == "c":
-                raise
-            warnings.warn(
-                f"vision C kernel unavailable, using the NumPy backend: {exc}",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return "numpy"
-        return "c"
+        self._lib = select_backend(backend, _frame_native.load, "vision C kernel", stacklevel=3)
+        return "numpy" if self._lib is None else "c"
 
     # ------------------------------------------------------------------ parameters
 

@@ -82,14 +82,13 @@ import functools
 import math
 import operator
 import struct
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from firmware_model import _native, kinematics
-from firmware_model._native import BUFFER_FIELDS, CMD_FIELDS, Buffers, NativeBuildError, Params
+from firmware_model._native import BUFFER_FIELDS, CMD_FIELDS, Buffers, Params, select_backend
 from firmware_model.config import (
     ANGULAR_SPEED_MAX_DEG_S,
     DIRECTION_STEPS,
@@ -336,18 +335,8 @@ class Firmware:
     def _select_backend(self, backend: str) -> str:
         if backend == "numpy":
             return "numpy"
-        try:
-            self._lib = _native.load()
-        except NativeBuildError as exc:
-            if backend == "c":
-                raise
-            warnings.warn(
-                f"firmware C hot path unavailable, using the NumPy backend: {exc}",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return "numpy"
-        return "c"
+        self._lib = select_backend(backend, _native.load, "firmware C hot path", stacklevel=3)
+        return "numpy" if self._lib is None else "c"
 
     def _refresh_pointers(self) -> None:
         """Point the C buffer struct at the current arrays and rebuild the bound calls."""

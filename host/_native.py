@@ -1,55 +1,73 @@
-"""Build and load the C hot path of :mod:`host.tracker_batch` (``csrc/tracker_batch.c``).
+"""Build and load the host's C hot paths: one library from every ``csrc/*.c``.
 
-The library is built and loaded as :mod:`firmware_model._native` builds the firmware's
-(its helpers and :data:`~firmware_model._native.CFLAGS`, ``-ffp-contract=off`` included):
-on first use the source is compiled with ``$CC`` (default ``cc``) into
-``host/_build/tracker_batch_<hash>.so``, the hash covering the sources, the compiler and its
-flags, or into the user cache when the package directory is not writable.
+* ``tracker_batch.c``: :class:`host.tracker_batch.BatchTracker` (``tb_update``,
+  ``tb_world``; state struct :class:`TrackerStruct`, frame and query structs of int64
+  members :data:`FRAME_FIELDS` and :data:`QUERY_FIELDS`);
+* ``observation_batch.c``: :func:`host.observation.build_observations_batch`
+  (``obs_batch``; layout struct :class:`Layout`);
+* ``action_batch.c``: :func:`host.action.actions_to_command_rows` (``act_rows``; constants
+  struct :class:`ActionParams`).
 
-The ctypes structures below mirror ``csrc/tracker_batch.h`` field for field; :func:`load`
-checks their sizes against the library's ``tb_*_size()``.
+It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`,
+:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``): on first use into
+``host/_build/host_<hash>.so``, the hash covering all ``csrc`` sources, the compiler and its
+flags, or into the user cache when ``host/`` is not writable. :func:`load` checks every
+struct's size against the library's ``*_size()``; each hot path checks the header constants
+it relies on (:func:`check_constants`) when it first asks for its function, and keeps its
+NumPy reference as the fallback: the host needs no compiler.
 
-:func:`data_address` is the per-call way to an array's data pointer: ``ndarray.ctypes.data``
-costs about a microsecond, a plain read of the pointer a tenth of that.
+:func:`data_address` (from :mod:`firmware_model._native`) is the per-call way to an array's
+data pointer: ``ndarray.ctypes.data`` costs about a microsecond, a plain read of the pointer
+a tenth of that.
 """
 
 from __future__ import annotations
 
 import ctypes
-import functools
-import hashlib
-import os
-import platform
-import shlex
-import sys
-from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-
-from firmware_model._native import CFLAGS, cache_dirs, choose_path, compile_library
+from firmware_model._native import (
+    NativeBuildError,
+    NativeLibrary,
+    bind,
+    check_sizes,
+    data_address,
+)
 
 __all__ = [
     "FRAME_FIELDS",
+    "HOST",
     "QUERY_FIELDS",
+    "TRACKER_POINTERS",
+    "ActionParams",
+    "HostBuildError",
+    "Layout",
+    "NativeBuildError",
     "TrackerBuildError",
     "TrackerStruct",
+    "check_constants",
     "data_address",
     "library_path",
     "load",
 ]
 
 _CSRC = Path(__file__).resolve().parent / "csrc"
-_SOURCES = (_CSRC / "tracker_batch.c", _CSRC / "tracker_batch.h")
 
+_i32 = ctypes.c_int32
 _i64 = ctypes.c_int64
 _f64 = ctypes.c_double
 _ptr = ctypes.c_void_p
 
 
-class TrackerBuildError(RuntimeError):
-    """The tracker's C hot path could not be compiled or loaded."""
+class HostBuildError(NativeBuildError):
+    """The host's C hot paths could not be compiled or loaded."""
 
+
+TrackerBuildError = HostBuildError
+"""The name the batch tracker raises it under."""
+
+
+# ------------------------------------------------------------------ tracker_batch.h
 
 TRACKER_POINTERS: tuple[str, ...] = (
     "robot",
@@ -144,107 +162,118 @@ QUERY_FIELDS: tuple[str, ...] = (
 """The int64 members of ``tb_query``, in order."""
 
 
-def _compiler() -> list[str]:
-    return shlex.split(os.environ.get("CC", "cc"))
+# ------------------------------------------------------------------ observation_batch.h
 
 
-def _digest(compiler: list[str]) -> str:
-    h = hashlib.sha256()
-    for src in _SOURCES:
-        h.update(src.name.encode())
-        h.update(src.read_bytes())
-    h.update("\0".join(compiler).encode())
-    h.update("\0".join(CFLAGS).encode())
-    h.update(platform.machine().encode())
-    h.update(platform.system().encode())
-    return h.hexdigest()[:16]
+class Layout(ctypes.Structure):
+    """Mirror of ``obs_layout``: what one (team column, agents, spec) fixes."""
+
+    _fields_ = [
+        ("k", _i64),
+        ("n", _i64),
+        ("n_other", _i64),
+        ("size", _i64),
+        ("prior", _i64),
+        ("half_length", _f64),
+        ("half_width", _f64),
+        ("pos_scale", _f64),
+        ("vel_scale", _f64),
+        ("omega_scale", _f64),
+        ("height_scale", _f64),
+        ("agents", _ptr),
+        ("sign", _ptr),
+        ("slots", _ptr),
+    ]
 
 
-def _cache_dirs() -> list[Path]:
-    return cache_dirs(Path(__file__).resolve().parent)
+# ------------------------------------------------------------------ action_batch.h
 
 
-def library_path() -> Path:
-    """Where the compiled library for the current sources and compiler lives (or will).
+class ActionParams(ctypes.Structure):
+    """Mirror of ``act_params``: the packet's constants of the action quantisation."""
 
-    An already built library in any cache directory is preferred; otherwise the first
-    writable directory is chosen.
-    """
-    return choose_path(f"tracker_batch_{_digest(_compiler())}.so", _cache_dirs(), TrackerBuildError)
+    _fields_ = [
+        ("speed_max", _f64),
+        ("angular_max", _f64),
+        ("direction_step", _f64),
+        ("rad_to_deg", _f64),
+        ("saturate", _f64),
+        ("tie_band", _f64),
+        ("dribble_max", _f64),
+        ("kick_power_max", _f64),
+        ("direction_steps", _i64),
+        ("robot_id_max", _i64),
+        ("kick_arm", _i32),
+        ("kick_chip", _i32),
+    ]
 
 
-def _build(target: Path) -> None:
-    compiler = _compiler()
-    compile_library(
-        lambda out: [*compiler, *CFLAGS, "-o", out, str(_SOURCES[0]), "-lm"],
-        target,
-        TrackerBuildError,
-        "the batch tracker's hot path",
+# ------------------------------------------------------------------ the library
+
+
+def _configure(lib: ctypes.CDLL) -> None:
+    bind(
+        lib,
+        {
+            "tb_update": (None, [_ptr, _ptr]),
+            "tb_world": (None, [_ptr, _ptr]),
+            "obs_constants": (None, [_ptr]),
+            "obs_batch": (None, [_ptr, _i64, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
+            "act_constants": (None, [_ptr]),
+            "act_rows": (_i64, [_ptr, _f64, _f64, _i32, _i64, _i64, _ptr, _ptr, _ptr, _ptr]),
+        },
+    )
+    check_sizes(
+        lib,
+        HostBuildError,
+        {
+            "tb_tracker_size": ctypes.sizeof(TrackerStruct),
+            "tb_frame_size": 8 * len(FRAME_FIELDS),
+            "tb_query_size": 8 * len(QUERY_FIELDS),
+            "obs_layout_size": ctypes.sizeof(Layout),
+            "act_params_size": ctypes.sizeof(ActionParams),
+        },
     )
 
 
-@functools.lru_cache(maxsize=1)
+HOST = NativeLibrary(
+    name="host",
+    package_dir=_CSRC.parent,
+    sources=(*sorted(_CSRC.glob("*.c")), *sorted(_CSRC.glob("*.h"))),
+    configure=_configure,
+    error=HostBuildError,
+    what="the host's C hot paths",
+)
+"""The host's library (every ``csrc/*.c``)."""
+
+
+def library_path() -> Path:
+    """Where the host's library for the current sources and compiler lives (or will): an
+    already built one in any cache directory, else the first writable directory."""
+    return HOST.path()
+
+
 def load() -> ctypes.CDLL:
-    """Compile (if needed) and load the hot path; the result is cached per process.
+    """Compile (if needed) and load the host's hot paths; the result is cached per process.
 
     Returns:
-        The library with ``tb_update`` and ``tb_world`` typed ``(void*, void*) -> void``.
+        The library with ``tb_update`` / ``tb_world`` typed ``(void*, void*) -> void``,
+        ``obs_batch`` and ``act_rows`` typed (pointers as ``c_void_p``).
 
     Raises:
-        TrackerBuildError: no compiler, a compile error, or a struct layout mismatch.
+        HostBuildError: no compiler, a compile error, or a struct layout mismatch.
     """
-    try:
-        target = library_path()
-        if not target.is_file():
-            _build(target)
-        lib = ctypes.CDLL(str(target))
-    except OSError as exc:
-        raise TrackerBuildError(f"cannot build or load the tracker hot path: {exc}") from exc
-    for name in ("tb_tracker_size", "tb_frame_size", "tb_query_size"):
-        fn = getattr(lib, name)
-        fn.restype = ctypes.c_size_t
-        fn.argtypes = []
-    for fn in (lib.tb_update, lib.tb_world):
-        fn.restype = None
-        fn.argtypes = [_ptr, _ptr]
-    sizes = (lib.tb_tracker_size(), lib.tb_frame_size(), lib.tb_query_size())
-    expected = (ctypes.sizeof(TrackerStruct), 8 * len(FRAME_FIELDS), 8 * len(QUERY_FIELDS))
-    if sizes != expected:
-        raise TrackerBuildError(f"struct layout mismatch: C {sizes}, ctypes {expected}")
-    return lib
+    return HOST.load()
 
 
-def _slow_address(a: np.ndarray) -> int:
-    return a.ctypes.data
+def check_constants(lib: ctypes.CDLL, name: str, expected: tuple[int, ...]) -> None:
+    """Compare the int64 constants ``name(int64_t out[len(expected)])`` of the library
+    writes with the Python side's.
 
-
-def _fast_address() -> Callable[[np.ndarray], int] | None:
-    """A reader of the ``data`` member of NumPy's ``PyArrayObject``, or None.
-
-    In CPython ``id(a)`` is the object's address and NumPy's array struct begins with
-    ``PyObject_HEAD`` followed by the ``data`` pointer (``PyArrayObject_fields``, part of
-    NumPy's ABI); the reader is used only when it agrees with ``ndarray.ctypes.data`` on a
-    set of probe arrays (fresh, views, empty, strided, read-only).
+    Raises:
+        HostBuildError: they differ.
     """
-    if sys.implementation.name != "cpython":
-        return None
-    offset = object.__basicsize__  # sizeof(PyObject): where PyObject_HEAD ends
-    read = ctypes.c_size_t.from_address
-    if ctypes.sizeof(ctypes.c_size_t) != ctypes.sizeof(ctypes.c_void_p):
-        return None
-    base = np.arange(24.0).reshape(4, 6)
-    frozen = np.ones(3)
-    frozen.flags.writeable = False
-    probes = (base, base[1:, ::2], base.T, np.zeros(0), np.zeros((2, 0)), frozen, np.ones(5, bool))
-
-    def address(a: np.ndarray) -> int:
-        return read(id(a) + offset).value
-
-    if all(address(a) == a.ctypes.data for a in probes):
-        return address
-    return None
-
-
-data_address: Callable[[np.ndarray], int] = _fast_address() or _slow_address
-"""The address of an ndarray's first element (``a.ctypes.data``, read cheaply where the
-interpreter allows). Only for ``numpy.ndarray`` instances (subclasses included)."""
+    got = (_i64 * len(expected))()
+    getattr(lib, name)(ctypes.addressof(got))
+    if tuple(got) != tuple(expected):
+        raise HostBuildError(f"{name} mismatch: C {tuple(got)}, Python {tuple(expected)}")

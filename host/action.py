@@ -27,19 +27,32 @@ A batched core stepping ``K`` fields takes :func:`actions_to_command_rows`: the 
 quantisation for all fields at once, as the firmware's command-buffer rows
 (:data:`COMMAND_ROW_FIELDS`), equal bit for bit to :func:`actions_to_commands` staged by
 :meth:`~firmware_model.firmware.Firmware.stage_commands`; :func:`command_rows_to_commands`
-and :func:`command_rows_to_actions` read rows back.
+and :func:`command_rows_to_actions` read rows back. It runs in C (``csrc/action_batch.c``,
+loaded by :mod:`host._native`) where that compiles and in NumPy otherwise (``backend=``,
+:func:`command_rows_backend`).
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_model._native import CMD_FIELDS
-from firmware_model.config import DRIBBLE_MAX, KICK_POWER_MAX, ROBOT_ID_MAX, SPEED_MAX_MM_S
+from firmware_model._native import CMD_FIELDS, ProcessKernel, data_address
+from firmware_model.config import (
+    ANGULAR_SPEED_MAX_DEG_S,
+    DIRECTION_STEPS,
+    DRIBBLE_MAX,
+    KICK_POWER_MAX,
+    ROBOT_ID_MAX,
+    SPEED_MAX_MM_S,
+)
 from firmware_model.packet import (
+    _SATURATE,
+    _TIE_BAND,
     DIRECTION_STEP_RAD,
     KICK_ARM,
     KICK_CHIP,
@@ -49,6 +62,7 @@ from firmware_model.packet import (
     _quantize_one,
     quantize_si,
 )
+from host import _native
 
 ACTION_NAMES = ("vx", "vy", "omega", "kick", "chip", "dribble")
 ACTION_SIZE = len(ACTION_NAMES)
@@ -221,7 +235,7 @@ def _commands(rows: list[list[float]], robot_ids: list, config: ActionConfig) ->
 
 
 def actions_to_command_rows(
-    actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig
+    actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig, backend: str = "auto"
 ) -> np.ndarray:
     """:func:`actions_to_commands` for ``K`` fields at once, as firmware command rows.
 
@@ -232,11 +246,23 @@ def actions_to_command_rows(
     velocity takes :func:`~firmware_model.packet.quantize_si`'s rounding, whose NumPy
     kernels give every element the same bits whatever the array's size.
 
+    Two backends compute the rows: ``"c"`` (``csrc/action_batch.c`` through ctypes, the
+    same float64 operations in the same order; about 3 µs of call overhead) and ``"numpy"``
+    (the reference); ``"auto"`` takes C when it compiles and otherwise NumPy, with one
+    :class:`RuntimeWarning` per process. The C backend calls libm's ``hypot`` and
+    ``atan2``; NumPy's ``arctan2`` may use SIMD kernels a last bit away from libm's, which
+    can only matter for a speed or direction within ``packet._TIE_BAND`` of a rounding
+    tie: those agents are recomputed with NumPy, as
+    :func:`~firmware_model.packet._quantize_one` does, so the backends agree bit for bit.
+    Inputs that are not of the documented kinds and calls that raise go to the NumPy
+    reference whatever the backend (the error is the reference's).
+
     Args:
         actions: (K, m, 6) normalised actions (see the module table).
         robot_ids: (m,) wire ids (0-15), shared by the fields; checked as the command's
             constructor checks them.
         config: action scales.
+        backend: ``"auto"``, ``"c"`` or ``"numpy"``.
 
     Returns:
         (K, m, 8) int32.
@@ -244,8 +270,118 @@ def actions_to_command_rows(
     Raises:
         ValueError: wrong shapes, a robot id that is not an integer in 0..15, or a NaN or
             infinite action entry (or one whose scaled velocity overflows); the message
-            names the field, the agent index and the entry.
+            names the field, the agent index and the entry. An unknown backend.
+        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
     """
+    kernel = _rows_kernel(backend)
+    if kernel is not None:
+        rows = _rows_native(kernel, actions, robot_ids, config)
+        if rows is not None:
+            return rows
+    return _rows_numpy(actions, robot_ids, config)
+
+
+def command_rows_backend(backend: str = "auto") -> str:
+    """The backend :func:`actions_to_command_rows` runs for ``backend``: ``"c"`` or
+    ``"numpy"``.
+
+    Raises:
+        ValueError: an unknown backend.
+        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
+    """
+    return _rows_kernel.backend(backend)
+
+
+def _load_rows_kernel() -> functools.partial:
+    lib = _native.load()
+    _native.check_constants(lib, "act_constants", (ACTION_SIZE, CMD_FIELDS))
+    return _bind_rows_kernel(lib)
+
+
+def _bind_rows_kernel(lib: ctypes.CDLL, tie_band: float = _TIE_BAND) -> functools.partial:
+    """``act_rows`` bound to the packet's constants (kept alive by the partial); another
+    ``tie_band`` is for tests (1.0 sends every agent through the NumPy recomputation)."""
+    params = _native.ActionParams(
+        speed_max=SPEED_MAX_MM_S,
+        angular_max=ANGULAR_SPEED_MAX_DEG_S,
+        direction_step=DIRECTION_STEP_RAD,
+        rad_to_deg=_RAD_TO_DEG,
+        saturate=_SATURATE,
+        tie_band=tie_band,
+        dribble_max=DRIBBLE_MAX,
+        kick_power_max=KICK_POWER_MAX,
+        direction_steps=DIRECTION_STEPS,
+        robot_id_max=ROBOT_ID_MAX,
+        kick_arm=_KICK_ARM,
+        kick_chip=_KICK_CHIP,
+    )
+    kernel = functools.partial(lib.act_rows, ctypes.addressof(params))
+    kernel.params = params  # type: ignore[attr-defined]
+    return kernel
+
+
+_rows_kernel = ProcessKernel("action C hot path", _load_rows_kernel)
+_RAD_TO_DEG = 180.0 / math.pi  # what np.degrees multiplies by (npy_rad2deg: x * (180.0/NPY_PI))
+_F64 = np.dtype(np.float64)
+_I64 = np.dtype(np.int64)
+_SCALES = (float, int)  # config scales the C kernel takes as doubles, as NumPy does
+
+
+def _rows_native(
+    kernel: functools.partial, actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig
+) -> np.ndarray | None:
+    """:func:`actions_to_command_rows` through the C kernel; None where the inputs are not
+    of the documented kinds or the reference raises (it then answers, or raises)."""
+    a = actions
+    if type(a) is not np.ndarray or a.dtype != _F64 or not a.flags.c_contiguous:
+        a = np.ascontiguousarray(a, dtype=np.float64)
+    shape = a.shape
+    if len(shape) != 3 or shape[2] != ACTION_SIZE:
+        return None
+    n_fields, m = shape[0], shape[1]
+    ids = robot_ids
+    if type(ids) is not np.ndarray or ids.dtype != _I64:
+        ids = np.asarray(ids)
+        if ids.dtype.kind not in "iu":
+            return None
+        ids = ids.astype(np.int64)  # an id past int64 wraps negative: still out of range
+    if ids.shape != (m,):
+        return None
+    s = config.max_speed_m_s
+    w = config.max_angular_speed_rad_s
+    if type(s) not in _SCALES or type(w) not in _SCALES:  # NumPy scalars: NumPy's promotion
+        return None
+    n = n_fields * m
+    rows = np.empty((n_fields, m, CMD_FIELDS), dtype=np.int32)
+    ties = np.empty(n, dtype=np.int64)
+    address = data_address
+    found = kernel(
+        s,
+        w,
+        _KICK_FORCED if config.forced_kick else 0,
+        n,
+        m,
+        address(a),
+        address(ids),
+        address(rows),
+        address(ties),
+    )
+    if found < 0:  # an id out of range or a non-finite entry: the reference raises
+        return None
+    if found:  # speeds or directions within _TIE_BAND of a tie: NumPy's own rounding
+        index = ties[:found]
+        flat = a.reshape(n, ACTION_SIZE)[index]
+        q = _quantize(flat[:, 0] * s, flat[:, 1] * s, flat[:, 2] * w)
+        out = rows.reshape(n, CMD_FIELDS)
+        out[index, 1] = q.speed
+        out[index, 2] = q.direction
+        out[index, 4] = q.rotate_cw
+        out[index, 5] = q.angular_speed
+    return rows
+
+
+def _rows_numpy(actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig) -> np.ndarray:
+    """The NumPy reference of :func:`actions_to_command_rows`."""
     a = np.asarray(actions, dtype=np.float64)
     if a.ndim != 3 or a.shape[2] != ACTION_SIZE:
         raise ValueError(f"actions must have shape (K, m, {ACTION_SIZE}), got {a.shape}")

@@ -36,7 +36,7 @@ same robot.
 
 :func:`build_observations_batch` builds the same observations for ``K`` fields of one layout
 at once (a batched core's fields), equal to :func:`build_observations` field by field; it
-runs in C (``csrc/observation_batch.c``, loaded by :mod:`host._obs_native`) where that
+runs in C (``csrc/observation_batch.c``, loaded by :mod:`host._native`) where that
 compiles and in NumPy otherwise (``backend=``, :func:`batch_backend`).
 
 Mirroring the field across its long axis (y -> -y, yaw -> -yaw) flips the sign of exactly
@@ -48,13 +48,13 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_model._native import NativeBuildError
-from host import _obs_native
+from firmware_model._native import BACKENDS as BACKENDS  # the backends of build_observations_batch
+from firmware_model._native import ProcessKernel, data_address
+from host import _native
 from host.action import ACTION_LATERAL, ACTION_SIZE
 from host.world import BALL_COLUMNS, BLUE, ROBOT_COLUMNS, BatchWorldArrays, WorldArrays
 
@@ -426,46 +426,23 @@ def _fixed_batch(
     out[..., 13] = world.ball_visible[:, None]
 
 
-BACKENDS = ("auto", "c", "numpy")
-"""Backends of :func:`build_observations_batch`."""
-
 # (robot columns, ball columns, fixed blocks, slot block, prior block) as the C header has them
 _C_CONSTANTS = (len(ROBOT_COLUMNS), len(BALL_COLUMNS), _N_FIXED, OTHER_SIZE, ACTION_SIZE)
-_kernel_state: tuple | None = None  # (obs_batch or None, load error or None), on first use
-_kernel_warned = False
 _BOOL = np.dtype(np.bool_)
 _I64 = np.dtype(np.int64)
 _ROBOT_COLUMNS = len(ROBOT_COLUMNS)
 _BALL_COLUMNS = len(BALL_COLUMNS)
-_buffer = ctypes.c_char.from_buffer
-_address = ctypes.addressof
 
 
-def _kernel(backend: str):
-    """The C ``obs_batch`` for ``backend``, or None for the NumPy reference (``"auto"`` warns
-    once per process when the C path cannot be built)."""
-    global _kernel_state, _kernel_warned
-    if backend == "numpy":
-        return None
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    if _kernel_state is None:
-        try:
-            _kernel_state = (_obs_native.load(_C_CONSTANTS).obs_batch, None)
-        except NativeBuildError as exc:
-            _kernel_state = (None, exc)
-    fn, error = _kernel_state
-    if fn is None:
-        if backend == "c":
-            raise NativeBuildError(f"observation C hot path unavailable: {error}") from error
-        if not _kernel_warned:
-            _kernel_warned = True
-            warnings.warn(
-                f"observation C hot path unavailable, using the NumPy backend: {error}",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-    return fn
+def _load_kernel():
+    lib = _native.load()
+    _native.check_constants(lib, "obs_constants", _C_CONSTANTS)
+    return lib.obs_batch
+
+
+_kernel = ProcessKernel("observation C hot path", _load_kernel)
+"""The C ``obs_batch`` for a backend, or None for the NumPy reference (``"auto"`` warns
+once per process when the C path cannot be built)."""
 
 
 def batch_backend(backend: str = "auto") -> str:
@@ -476,14 +453,14 @@ def batch_backend(backend: str = "auto") -> str:
         ValueError: an unknown backend.
         NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
     """
-    return "numpy" if _kernel(backend) is None else "c"
+    return _kernel.backend(backend)
 
 
 @dataclass(frozen=True)
 class _NativePlan:
     """The C layout of one (team column, agents, spec, n) and what it points into."""
 
-    layout: _obs_native.Layout
+    layout: _native.Layout
     address: int  # of layout
     arrays: tuple[np.ndarray, ...]  # agents, sign, slots: kept alive for the layout
     spec: ObservationSpec  # kept alive: the cache is keyed by its id
@@ -513,7 +490,7 @@ def _native_plan(codes: tuple, agents: tuple, spec: ObservationSpec, n: int) -> 
         slots = np.where(index.empty[:, ::OTHER_SIZE], -1, slots)
     slots = np.ascontiguousarray(slots, dtype=np.int64).reshape(k, n_other)
     sign = np.ascontiguousarray(index.sign, dtype=np.float64)
-    layout = _obs_native.Layout(
+    layout = _native.Layout(
         k=k,
         n=n,
         n_other=n_other,
@@ -536,15 +513,6 @@ def _native_plan(codes: tuple, agents: tuple, spec: ObservationSpec, n: int) -> 
     # holds the spec, so that id is not reused while the entry lives
     _PLANS[(codes, agents, id(spec), n)] = plan
     return plan
-
-
-def _pointer(a: np.ndarray) -> int:
-    """Data address of a C-contiguous array (``from_buffer`` is the fast way; read-only and
-    empty arrays take ``ndarray.ctypes``)."""
-    try:
-        return _address(_buffer(a))
-    except (TypeError, ValueError, BufferError):
-        return a.ctypes.data
 
 
 def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | None:
@@ -592,22 +560,18 @@ def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | 
     robot_visible = np.ascontiguousarray(robot_visible)
     ball_visible = np.ascontiguousarray(ball_visible)
     out = np.empty((n_fields, k, plan.size), dtype=np.float32)
-    try:
-        pointers = (
-            _address(_buffer(robots)),
-            _address(_buffer(robot_visible)),
-            _address(_buffer(ball)),
-            _address(_buffer(ball_visible)),
-            None if targets is None else _address(_buffer(targets)),
-            None if priors is None else _address(_buffer(priors)),
-            _address(_buffer(out)),
-        )
-    except (TypeError, ValueError, BufferError):  # read-only or empty arrays
-        pointers = tuple(
-            None if a is None else _pointer(a)
-            for a in (robots, robot_visible, ball, ball_visible, targets, priors, out)
-        )
-    kernel(plan.address, n_fields, *pointers)
+    address = data_address
+    kernel(
+        plan.address,
+        n_fields,
+        address(robots),
+        address(robot_visible),
+        address(ball),
+        address(ball_visible),
+        None if targets is None else address(targets),
+        None if priors is None else address(priors),
+        address(out),
+    )
     return out
 
 
@@ -654,10 +618,7 @@ def build_observations_batch(
             backend.
         NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
     """
-    if backend == "auto" and _kernel_state is not None and _kernel_state[0] is not None:
-        kernel = _kernel_state[0]
-    else:
-        kernel = _kernel(backend)
+    kernel = _kernel(backend)
     if kernel is not None:
         out = _batch_native(kernel, world, agents, spec, targets, priors)
         if out is not None:

@@ -55,12 +55,12 @@ import ctypes
 import functools
 import math
 import struct
-import warnings
 
 import numpy as np
 
+from firmware_model._native import select_backend
 from host import _native
-from host._native import FRAME_FIELDS, QUERY_FIELDS, TRACKER_POINTERS, TrackerBuildError
+from host._native import FRAME_FIELDS, QUERY_FIELDS, TRACKER_POINTERS
 from host.tracker import TrackerConfig
 from host.world import BLUE, YELLOW, BatchWorldArrays
 
@@ -274,18 +274,8 @@ class BatchTracker:
     def _select_backend(self, backend: str) -> str:
         if backend == "numpy":
             return "numpy"
-        try:
-            self._lib = _native.load()
-        except TrackerBuildError as exc:
-            if backend == "c":
-                raise
-            warnings.warn(
-                f"batch tracker C hot path unavailable, using the NumPy backend: {exc}",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return "numpy"
-        return "c"
+        self._lib = select_backend(backend, _native.load, "batch tracker C hot path", stacklevel=3)
+        return "numpy" if self._lib is None else "c"
 
     def _bind(self) -> None:
         """Fill the C struct: the filter constants and the state arrays' addresses.

@@ -3,7 +3,7 @@
  *
  * Mirrors the NumPy reference of host.observation.build_observations_batch (and so the
  * scalar build_observations): the same float64 operations in the same order, entry by entry,
- * then one cast to float32. The layout struct is mirrored by ctypes in host/_obs_native.py;
+ * then one cast to float32. The layout struct is mirrored by ctypes in host/_native.py;
  * obs_layout_size() and obs_constants() let Python check it at load time.
  *
  * Arrays are C-contiguous: robots (K, n, 6), robot_visible (K, n) bytes (0 or 1), ball

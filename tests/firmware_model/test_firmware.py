@@ -107,8 +107,9 @@ def test_bind_shares_memory_without_copies(backend):
         fw.wheel_force = force  # replace buffers through bind() only
 
 
-def test_bind_command_buffer_is_what_receive_reads():
-    fw = Firmware(2, backend="c")
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_bind_command_buffer_is_what_receive_reads(backend):
+    fw = Firmware(2, backend=backend)
     rows = np.zeros((2, 8), dtype=np.int32)
     fw.bind(command=rows)
     rows[1] = [1, 1000, 0, 0, 0, 0, 0, 0]  # robot 1: 1 m/s forward; robot 0: no command
@@ -166,19 +167,10 @@ def test_auto_falls_back_to_numpy_with_a_warning(monkeypatch):
 
 
 @pytest.mark.skipif(not C_OK, reason="no C build")
-def test_native_build_cache_and_fallback_dir(monkeypatch, tmp_path):
+def test_native_library_is_cached_by_source_hash():
     path = _native.library_path()
-    assert path.is_file() and _native._digest(_native._compiler()) in path.name
-    blocked = tmp_path / "a_file"
-    blocked.write_text("")
-    user_cache = tmp_path / "cache"
-    monkeypatch.setattr(_native, "_cache_dirs", lambda: [blocked / "_build", user_cache])
-    target = _native.library_path()
-    assert target.parent == user_cache and not target.exists()
-    _native._build(target)
-    assert target.is_file() and list(user_cache.iterdir()) == [target]  # no temp files left
-    monkeypatch.setattr(_native, "CFLAGS", (*_native.CFLAGS, "-DFLAGS_CHANGED"))
-    assert _native.library_path().name != target.name  # flags are part of the key
+    assert path.is_file() and path.name == f"firmware_{_native.FIRMWARE.digest()}.so"
+    assert _native.load() is _native.load()
 
 
 # ------------------------------------------------------------------ C and NumPy agree

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from host import _obs_native, observation
+from host import _native, observation
 from host.action import ACTION_LATERAL
 from host.observation import (
     BACKENDS,
@@ -26,7 +26,7 @@ K = 7
 def _c_available() -> bool:
     try:
         return batch_backend("c") == "c"
-    except _obs_native.NativeBuildError:
+    except _native.NativeBuildError:
         return False
 
 
@@ -325,11 +325,11 @@ def test_c_hands_undocumented_kinds_to_numpy():
 
 def test_auto_falls_back_to_numpy_with_one_warning(monkeypatch):
     def fail(*args):
-        raise _obs_native.NativeBuildError("no C compiler (test)")
+        raise _native.HostBuildError("no C compiler (test)")
 
-    monkeypatch.setattr(_obs_native, "load", fail)
-    monkeypatch.setattr(observation, "_kernel_state", None)
-    monkeypatch.setattr(observation, "_kernel_warned", False)
+    monkeypatch.setattr(_native, "load", fail)
+    monkeypatch.setattr(observation._kernel, "_state", None)
+    monkeypatch.setattr(observation._kernel, "_warned", False)
     rng = np.random.default_rng(7)
     world = random_batch(rng, 3, 2)
     spec = ObservationSpec(n_team=2, n_opp=2)
@@ -342,9 +342,9 @@ def test_auto_falls_back_to_numpy_with_one_warning(monkeypatch):
         again = build_observations_batch(world, agents, spec)
         assert batch_backend() == "numpy"
     np.testing.assert_array_equal(again, got)
-    with pytest.raises(_obs_native.NativeBuildError, match="no C compiler"):
+    with pytest.raises(_native.NativeBuildError, match="no C compiler"):
         build_observations_batch(world, agents, spec, backend="c")
-    with pytest.raises(_obs_native.NativeBuildError):
+    with pytest.raises(_native.NativeBuildError):
         batch_backend("c")
     np.testing.assert_array_equal(
         build_observations_batch(world, agents, spec, backend="numpy"), got
@@ -354,4 +354,4 @@ def test_auto_falls_back_to_numpy_with_one_warning(monkeypatch):
 @needs_c
 def test_auto_uses_c_when_it_builds():
     assert batch_backend() == "c"
-    assert _obs_native.library_path().is_file()
+    assert _native.library_path().is_file()

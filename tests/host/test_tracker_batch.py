@@ -7,7 +7,6 @@ import copy
 import pickle
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -592,30 +591,13 @@ def test_backend_selection_and_fallback(monkeypatch: pytest.MonkeyPatch) -> None
 
 
 @needs_c
-def test_auto_picks_c_and_the_build_is_cached(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
-) -> None:
+def test_auto_picks_c_and_the_build_is_cached() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert BatchTracker(None, 2, IDS, TEAM).backend == "c"
     path = _native.library_path()
-    assert path.is_file() and _native._digest(_native._compiler()) in path.name
-    blocked = tmp_path / "a_file"
-    blocked.write_text("")
-    user_cache = tmp_path / "cache"
-    monkeypatch.setattr(_native, "_cache_dirs", lambda: [blocked / "_build", user_cache])
-    target = _native.library_path()
-    assert target.parent == user_cache and not target.exists()
-    _native._build(target)
-    assert target.is_file() and list(user_cache.iterdir()) == [target]  # no temp files left
-    monkeypatch.setattr(_native, "CFLAGS", (*_native.CFLAGS, "-DFLAGS_CHANGED"))
-    assert _native.library_path().name != target.name  # flags are part of the key
-
-
-def test_data_address_matches_ctypes() -> None:
-    base = np.arange(60.0).reshape(3, 4, 5)
-    for a in (base, base[1:, ::2, 1], base.T, base[::-1], np.zeros(0), np.ones(3, bool)):
-        assert _native.data_address(a) == a.ctypes.data
+    assert path.is_file() and path.name == f"host_{_native.HOST.digest()}.so"
+    assert _native.load() is _native.load()
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
