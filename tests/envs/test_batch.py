@@ -10,6 +10,9 @@ from envs.core import RandomizationConfig, SimConfig, SimCore
 from envs.vision import VisionConfig
 from firmware_model.config import radio_preset
 from host.action import ActionConfig, actions_to_command_rows, actions_to_commands
+from tests.native import require_frame_library
+
+require_frame_library()
 
 QUIET = dict(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
 

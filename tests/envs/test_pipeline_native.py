@@ -19,6 +19,9 @@ from envs.batch import BatchCore
 from envs.core import RandomizationConfig, SimConfig
 from firmware_model.config import radio_preset
 from host.action import ActionConfig, actions_to_command_rows
+from tests.native import require_frame_library
+
+require_frame_library()
 
 RADIOS = {
     "noisy": radio_preset("noisy"),

@@ -17,6 +17,9 @@ from envs.soccer_vector import SoccerVectorEnv
 from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, parallel_env
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig, radio_preset
+from tests.native import require_frame_library
+
+require_frame_library()
 
 FIELD = FieldConfig()
 HL, HW = FIELD.half_length_m, FIELD.half_width_m

@@ -12,6 +12,9 @@ from envs.skills import DynamicKickEnv
 from envs.vector import DynamicKickVectorEnv
 from envs.vision import VisionConfig
 from firmware_model.config import radio_preset
+from tests.native import require_frame_library
+
+require_frame_library()
 
 QUIET = SimConfig(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
 INFO_KEYS = (
