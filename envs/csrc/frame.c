@@ -23,7 +23,19 @@ size_t sim_fw_buffers_size(void) { return sizeof(fw_buffers); }
 
 int sim_header_version(void) { return mjVERSION_HEADER; }
 
-/* BallPhysics.sensor: every robot's geometric ball sensor. */
+/*
+ * BallPhysics.sensor: every robot's geometric ball sensor.
+ *
+ * A robot whose squared distance to the ball, d2 = dx * dx + dy * dy, exceeds
+ * far2 = 2 R, R = M^2 + half_width^2, M = max(|front|, |sensor_far|), is told 0 without its
+ * cos / sin: the answer the full test gives. For it to see the ball the computed along and
+ * across must lie within M and half_width. They are the exact c dx + s dy and c dy - s dx
+ * (c, s: the computed cos and sin, c^2 + s^2 >= 1 - 4u, u = 2^-53) to within 2.1 u D
+ * (D^2 = dx^2 + dy^2 exactly), so (1 - 4u) D^2 <= (M + 2.1 u D)^2 + (half_width +
+ * 2.1 u D)^2, which gives D^2 <= R (1 + 10u); but d2 > far2 means D^2 > 1.9 R. The bound
+ * needs no underflow: far2 below 1e-200 (or NaN) turns the shortcut off. An overflowing
+ * d2 (+inf) skips too: along or across is then out of range, infinite or NaN.
+ */
 static void ball_sensor(const sim_params *p, const mjtNum *qp, uint8_t *out) {
     const int32_t b = p->ball_qpos;
     const double bx = qp[b], by = qp[b + 1], bz = qp[b + 2];
@@ -31,9 +43,16 @@ static void ball_sensor(const sim_params *p, const mjtNum *qp, uint8_t *out) {
         for (int32_t i = 0; i < p->n_robots; ++i) out[i] = 0;
         return;
     }
+    const double front2 = p->front * p->front, far_2 = p->sensor_far * p->sensor_far;
+    const double r2 = 2.0 * ((front2 > far_2 ? front2 : far_2) + p->half_width * p->half_width);
+    const double far2 = r2 > 1e-200 ? r2 : INFINITY;
     for (int32_t i = 0; i < p->n_robots; ++i) {
         const double dx = bx - qp[3 * i];
         const double dy = by - qp[3 * i + 1];
+        if (dx * dx + dy * dy > far2) {
+            out[i] = 0;
+            continue;
+        }
         const double yaw = qp[3 * i + 2];
         const double c = cos(yaw);
         const double s = sin(yaw);
@@ -157,9 +176,10 @@ static void ball_pre_step(const sim_params *p, sim_ball *st, mjtNum *qp, mjtNum 
     st->ey = vy * scale;
 }
 
-/* BallPhysics.dribble: hold the ball against robot k's front for the coming step. */
+/* BallPhysics.dribble: hold the ball against robot k's front for the coming step; the
+ * dribbler runs at drib / p->dribble_full of full speed. */
 static void ball_dribble(const sim_params *p, sim_ball *st, const mjtNum *qp, const mjtNum *qv,
-                         mjtNum *xf, int32_t k, double fraction) {
+                         mjtNum *xf, int32_t k, double drib) {
     const int32_t b = p->ball_qpos, a = p->ball_qvel;
     if (qp[b + 2] > p->z_ground) return;
     const int32_t r = 3 * k;
@@ -178,6 +198,7 @@ static void ball_dribble(const sim_params *p, sim_ball *st, const mjtNum *qp, co
     const double uy = qv[a + 1] - (qv[r + 1] + om * dx);
     const double u_along = c * ux + s * uy;
     const double u_across = c * uy - s * ux;
+    const double fraction = drib / p->dribble_full; /* only for a robot that holds it */
     const double f_along = -fraction * p->pull - p->c_rad * u_along;
     const double f_across = -p->k_lat * across - p->c_lat * u_across;
     const double fx = c * f_along - s * f_across;
@@ -232,7 +253,7 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
         ball_pre_step(p, st, qp, qv, xf);
         for (int32_t i = 0; i < n; ++i) {
             const double drib = fb->dribbler_speed[i];
-            if (drib > 0.0) ball_dribble(p, st, qp, qv, xf, i, drib / p->dribble_full);
+            if (drib > 0.0) ball_dribble(p, st, qp, qv, xf, i, drib);
         }
         mj_step2(m, d);
     }

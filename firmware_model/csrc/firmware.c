@@ -8,16 +8,148 @@
 #include "firmware.h"
 
 #include <math.h>
+#include <string.h>
 
 size_t fw_params_size(void) { return sizeof(fw_params); }
 
 size_t fw_buffers_size(void) { return sizeof(fw_buffers); }
 
-static double clamp(double x, double lo, double hi) { return x > hi ? hi : (x < lo ? lo : x); }
-
 static int32_t clampi(int32_t x, int32_t lo, int32_t hi) {
     return x > hi ? hi : (x < lo ? lo : x);
 }
+
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(FW_SCALAR)
+/*
+ * The motor control module, two wheels side by side: GCC / Clang vector extensions (an SSE2
+ * register on x86-64, NEON on arm64; any target lowers them). Lane j is wheel k + j, and
+ * every lane runs the scalar loop's operations (the #else branch, kept for other compilers
+ * and selectable with -DFW_SCALAR) on that wheel in the same order: +, -, *, / of vectors
+ * are IEEE lane by lane, and without contraction (-ffp-contract=off) nothing fuses. What
+ * the scalar loop branches on (the clamps, sign(), floor_fast()'s int64 truncation, the
+ * anti-windup hold) is a select here (both operands computed, the result's bits those of
+ * the chosen one), so the tick loop has no data-dependent branch to mispredict: the
+ * scalar loop's clamps and hold mispredicted often enough to cost more than the
+ * arithmetic. Same bits for every input, up to which NaN comes out where two different
+ * NaNs meet (the scalar code's pick depends on the compiler's operand order too).
+ */
+#if FW_WHEELS % 2
+#error "the vector motor loop takes the wheels two by two"
+#endif
+typedef double fw_vec __attribute__((vector_size(2 * sizeof(double))));
+typedef int64_t fw_mask __attribute__((vector_size(2 * sizeof(double))));
+
+static inline fw_vec vsplat(double x) {
+    const fw_vec v = {x, x};
+    return v;
+}
+
+static inline fw_vec vload(const double *x) {
+    fw_vec v;
+    memcpy(&v, x, sizeof v);
+    return v;
+}
+
+static inline void vstore(double *x, fw_vec v) { memcpy(x, &v, sizeof v); }
+
+/* m ? a : b lane by lane (m: all ones or all zeros per lane, as a comparison gives) */
+static inline fw_vec vsel(fw_mask m, fw_vec a, fw_vec b) {
+    return (fw_vec)((m & (fw_mask)a) | (~m & (fw_mask)b));
+}
+
+/* clamp() */
+static inline fw_vec vclamp(fw_vec x, fw_vec lo, fw_vec hi) {
+    return vsel((fw_mask)(x > hi), hi, vsel((fw_mask)(x < lo), lo, x));
+}
+
+/* sign(): 1.0, -1.0 or +0.0 (NaN: +0.0) */
+static inline fw_vec vsign(fw_vec x) {
+    const fw_vec zero = vsplat(0.0);
+    return vsel((fw_mask)(x > zero), vsplat(1.0), vsel((fw_mask)(x < zero), vsplat(-1.0), zero));
+}
+
+/*
+ * floor_fast(), bit for bit: for |x| < 2^52, r = (x + s) - s with s = copysign(2^52, x) is
+ * x rounded to an integer (x + s lies where the spacing of doubles is 1; both steps are
+ * exact but the rounding, to nearest as every expression here assumes), and r - 1 where
+ * r > x is floor(x); a zero comes out +0.0, as
+ * floor_fast()'s (double)(int64_t)x gives (x = -0.0 included). |x| >= 2^52, infinities
+ * and NaN: x itself, which is what floor() returns for them.
+ */
+static inline fw_vec vfloor(fw_vec x) {
+    const fw_vec big = vsplat(4503599627370496.0);
+    const fw_mask sign_bit = (fw_mask)vsplat(-0.0);
+    const fw_vec s = (fw_vec)(((fw_mask)x & sign_bit) | (fw_mask)big);
+    const fw_vec r = (x + s) - s;
+    const fw_vec f = vsel((fw_mask)(r > x), r - vsplat(1.0), r);
+    const fw_vec ax = (fw_vec)((fw_mask)x & ~sign_bit);
+    return vsel((fw_mask)(ax < big), f, x);
+}
+
+/* Wheels k and k + 1 for one physics step. */
+static void motor_pair(const fw_params *p, const fw_buffers *b, int32_t k) {
+    const int32_t ticks = p->ticks;
+    const fw_vec s = vload(b->wheel_speed + k);
+    const fw_vec w_motor = s * vsplat(p->motor_rad_s_per_mps);
+    const fw_vec increment = s * vsplat(p->counts_per_tick_per_mps);
+    const fw_vec setpoint = vload(b->setpoint + k);
+    const fw_vec feed_forward = vsplat(p->kff) * setpoint;
+    const fw_vec friction = vsplat(p->friction_torque) * vsign(w_motor);
+    const fw_vec kp = vsplat(p->kp), ki_dt = vsplat(p->ki_dt), kd_rate = vsplat(p->kd_rate);
+    const fw_vec per_count = vsplat(p->wheel_rad_s_per_count);
+    const fw_vec battery = vsplat(p->battery_voltage), resistance = vsplat(p->resistance);
+    const fw_vec kt = vsplat(p->torque_constant);
+    const fw_vec back_emf = kt * w_motor; /* p->torque_constant * w_motor, every tick */
+    const fw_vec gear = vsplat(p->force_per_motor_torque);
+    const fw_vec one = vsplat(1.0), minus_one = vsplat(-1.0), zero = vsplat(0.0);
+    const fw_vec ilim = vsplat(p->current_limit), neg_ilim = vsplat(-p->current_limit);
+    const fw_vec tlim = vsplat(p->traction_limit), neg_tlim = vsplat(-p->traction_limit);
+    const fw_vec intlim = vsplat(p->integral_limit), neg_intlim = vsplat(-p->integral_limit);
+    fw_vec fraction = vload(b->encoder_fraction + k);
+    fw_vec integral = vload(b->integral + k);
+    fw_vec prev_error = vload(b->prev_error + k);
+    fw_vec duty = zero, current = zero, measured = zero, total = zero;
+    for (int32_t t = 0; t < ticks; ++t) {
+        /* encoder: whole counts this tick */
+        fraction = fraction + increment;
+        const fw_vec counts = vfloor(fraction);
+        fraction = fraction - counts;
+        measured = counts * per_count;
+        /* PID + feed-forward */
+        const fw_vec error = setpoint - measured;
+        const fw_vec u = feed_forward + kp * error + integral + kd_rate * (error - prev_error);
+        duty = vclamp(u, minus_one, one);
+        /* DC motor, quasi-static */
+        const fw_vec voltage = duty * battery;
+        const fw_vec i_raw = (voltage - back_emf) / resistance;
+        current = vclamp(i_raw, neg_ilim, ilim);
+        const fw_vec torque = kt * current - friction;
+        const fw_vec f_raw = torque * gear;
+        const fw_vec force = vclamp(f_raw, neg_tlim, tlim);
+        /* anti-windup: hold the integral while saturated in the error's direction */
+        const fw_mask upper =
+            (fw_mask)(u > one) | (fw_mask)(i_raw > ilim) | (fw_mask)(f_raw > tlim);
+        const fw_mask lower =
+            (fw_mask)(u < minus_one) | (fw_mask)(i_raw < neg_ilim) | (fw_mask)(f_raw < neg_tlim);
+        const fw_mask hold = (upper & (fw_mask)(error > zero)) | (lower & (fw_mask)(error < zero));
+        integral = vsel(hold, integral, vclamp(integral + ki_dt * error, neg_intlim, intlim));
+        prev_error = error;
+        total = total + force;
+    }
+    vstore(b->encoder_fraction + k, fraction);
+    vstore(b->integral + k, integral);
+    vstore(b->prev_error + k, prev_error);
+    vstore(b->duty + k, duty);
+    vstore(b->current + k, current);
+    vstore(b->measured + k, measured);
+    vstore(b->wheel_force + k, total * vsplat(p->inv_ticks));
+}
+
+/* The motor control module of robot i: its wheels two by two. */
+static void motor_step(const fw_params *p, const fw_buffers *b, int32_t i) {
+    for (int32_t j = 0; j < FW_WHEELS; j += 2) motor_pair(p, b, FW_WHEELS * i + j);
+}
+#else
+static double clamp(double x, double lo, double hi) { return x > hi ? hi : (x < lo ? lo : x); }
 
 static double sign(double x) { return (double)((x > 0.0) - (x < 0.0)); }
 
@@ -30,60 +162,68 @@ static double floor_fast(double x) {
     return t > x ? t - 1.0 : t;
 }
 
+/* The motor control module of one robot without vector extensions: each wheel
+ * independent, ticks innermost. */
+static void motor_step(const fw_params *p, const fw_buffers *b, int32_t i) {
+    const int32_t ticks = p->ticks;
+    for (int32_t j = 0; j < FW_WHEELS; ++j) {
+        const int32_t k = FW_WHEELS * i + j;
+        const double s = b->wheel_speed[k];
+        const double w_motor = s * p->motor_rad_s_per_mps;
+        const double increment = s * p->counts_per_tick_per_mps;
+        const double setpoint = b->setpoint[k];
+        const double feed_forward = p->kff * setpoint;
+        const double friction = p->friction_torque * sign(w_motor);
+        double fraction = b->encoder_fraction[k];
+        double integral = b->integral[k];
+        double prev_error = b->prev_error[k];
+        double duty = 0.0, current = 0.0, measured = 0.0, total = 0.0;
+        for (int32_t t = 0; t < ticks; ++t) {
+            /* encoder: whole counts this tick */
+            fraction = fraction + increment;
+            const double counts = floor_fast(fraction);
+            fraction = fraction - counts;
+            measured = counts * p->wheel_rad_s_per_count;
+            /* PID + feed-forward */
+            const double error = setpoint - measured;
+            const double u = feed_forward + p->kp * error + integral
+                             + p->kd_rate * (error - prev_error);
+            duty = clamp(u, -1.0, 1.0);
+            /* DC motor, quasi-static */
+            const double voltage = duty * p->battery_voltage;
+            const double i_raw = (voltage - p->torque_constant * w_motor) / p->resistance;
+            current = clamp(i_raw, -p->current_limit, p->current_limit);
+            const double torque = p->torque_constant * current - friction;
+            const double f_raw = torque * p->force_per_motor_torque;
+            const double force = clamp(f_raw, -p->traction_limit, p->traction_limit);
+            /* anti-windup: hold the integral while saturated in the error's direction */
+            const int upper = u > 1.0 || i_raw > p->current_limit || f_raw > p->traction_limit;
+            const int lower =
+                u < -1.0 || i_raw < -p->current_limit || f_raw < -p->traction_limit;
+            if (!((upper && error > 0.0) || (lower && error < 0.0))) {
+                integral = clamp(integral + p->ki_dt * error, -p->integral_limit,
+                                 p->integral_limit);
+            }
+            prev_error = error;
+            total = total + force;
+        }
+        b->encoder_fraction[k] = fraction;
+        b->integral[k] = integral;
+        b->prev_error[k] = prev_error;
+        b->duty[k] = duty;
+        b->current[k] = current;
+        b->measured[k] = measured;
+        b->wheel_force[k] = total * p->inv_ticks;
+    }
+}
+#endif
+
 void fw_step(const fw_params *p, const fw_buffers *b) {
     const int32_t n = p->n_robots;
     const int32_t ticks = p->ticks;
     for (int32_t i = 0; i < n; ++i) {
-        /* Motor control module: each wheel independent, ticks innermost. */
-        for (int32_t j = 0; j < FW_WHEELS; ++j) {
-            const int32_t k = FW_WHEELS * i + j;
-            const double s = b->wheel_speed[k];
-            const double w_motor = s * p->motor_rad_s_per_mps;
-            const double increment = s * p->counts_per_tick_per_mps;
-            const double setpoint = b->setpoint[k];
-            const double feed_forward = p->kff * setpoint;
-            const double friction = p->friction_torque * sign(w_motor);
-            double fraction = b->encoder_fraction[k];
-            double integral = b->integral[k];
-            double prev_error = b->prev_error[k];
-            double duty = 0.0, current = 0.0, measured = 0.0, total = 0.0;
-            for (int32_t t = 0; t < ticks; ++t) {
-                /* encoder: whole counts this tick */
-                fraction = fraction + increment;
-                const double counts = floor_fast(fraction);
-                fraction = fraction - counts;
-                measured = counts * p->wheel_rad_s_per_count;
-                /* PID + feed-forward */
-                const double error = setpoint - measured;
-                const double u = feed_forward + p->kp * error + integral
-                                 + p->kd_rate * (error - prev_error);
-                duty = clamp(u, -1.0, 1.0);
-                /* DC motor, quasi-static */
-                const double voltage = duty * p->battery_voltage;
-                const double i_raw = (voltage - p->torque_constant * w_motor) / p->resistance;
-                current = clamp(i_raw, -p->current_limit, p->current_limit);
-                const double torque = p->torque_constant * current - friction;
-                const double f_raw = torque * p->force_per_motor_torque;
-                const double force = clamp(f_raw, -p->traction_limit, p->traction_limit);
-                /* anti-windup: hold the integral while saturated in the error's direction */
-                const int upper = u > 1.0 || i_raw > p->current_limit || f_raw > p->traction_limit;
-                const int lower =
-                    u < -1.0 || i_raw < -p->current_limit || f_raw < -p->traction_limit;
-                if (!((upper && error > 0.0) || (lower && error < 0.0))) {
-                    integral = clamp(integral + p->ki_dt * error, -p->integral_limit,
-                                     p->integral_limit);
-                }
-                prev_error = error;
-                total = total + force;
-            }
-            b->encoder_fraction[k] = fraction;
-            b->integral[k] = integral;
-            b->prev_error[k] = prev_error;
-            b->duty[k] = duty;
-            b->current[k] = current;
-            b->measured[k] = measured;
-            b->wheel_force[k] = total * p->inv_ticks;
-        }
+        /* Motor control module. */
+        motor_step(p, b, i);
         /* Kicker: boost converter at constant power, fire on the tick it may. */
         double v = b->capacitor_voltage[i];
         b->kick_speed[i] = 0.0;
