@@ -196,8 +196,9 @@ def bench_sim(repeats: int) -> list[Row]:
     return rows
 
 
-BATCH_FIELDS = 64
-"""Fields of the batched benches (``--fields``)."""
+BATCH_FIELDS = 128
+"""Fields of the batched 1-robot bench (``--fields``); the 6v6 bench runs a quarter as many
+(each 6v6 field has twelve robots, so as many agents as sub-envs: 32 fields, 384 agents)."""
 
 
 def _batch_rates(make_env, frames: int, repeats: int, seed: int = 0) -> tuple[float, float]:
