@@ -56,8 +56,9 @@ import numpy as np
 
 from envs import _frame_native
 from envs.core import SimConfig, SimCore
-from envs.vision_batch import BACKENDS, BatchVision, _address
+from envs.vision_batch import BACKENDS, BatchVision
 from envs.world import World
+from firmware_model._native import data_address
 from firmware_model.firmware import CMD_FIELDS
 from firmware_model.frame import FRAME_BITS, FrameDecoder, encode_frame
 from firmware_model.radio import BatchRadio, flip_bits
@@ -340,7 +341,7 @@ class BatchCore:
         if data.shape != (m, self.n_robots, CMD_FIELDS):
             raise ValueError(f"expected command rows ({m}, {self.n_robots}, 8), got {data.shape}")
         t_arr = np.ascontiguousarray(t_arr, dtype=np.float64)
-        args = (m, f_adr, _address(t_arr), _address(data), self._sends, self._slot_adr)
+        args = (m, f_adr, data_address(t_arr), data_address(data), self._sends, self._slot_adr)
         rc = self._c_send(*args)
         if rc > 0:  # a ring is full: grow it, as the reference does, and send again
             for team in (0, 1):
@@ -487,11 +488,11 @@ class BatchCore:
             return self._stage_numpy(fields)
         if fields is None:
             m = self.n_fields
-            n_rare = self._c_stage(_address(self.t), *self._stage_out)
+            n_rare = self._c_stage(data_address(self.t), *self._stage_out)
         else:
             f = np.ascontiguousarray(fields, dtype=np.int64)
             m = f.size
-            n_rare = self._c_stage_sub(m, f.ctypes.data, _address(self.t), *self._stage_out)
+            n_rare = self._c_stage_sub(m, f.ctypes.data, data_address(self.t), *self._stage_out)
         if n_rare < 0:
             raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
         if n_rare:  # corrupted frames among the arrivals: SimCore's decode, in Python
@@ -577,20 +578,20 @@ class BatchCore:
         deliver, post = self._stage(fields)
         idx = self._all if fields is None else fields
         m = idx.size
-        ctx = np.ascontiguousarray(self._ctx[idx])
         n_kicks = self._n_kicks[:m]
-        if fields is None:
-            qpos, qvel = self.qpos, self.qvel
+        if fields is None:  # every field: the core's own arrays, no copies
+            ctx, qpos, qvel = self._ctx, self.qpos, self.qvel
         else:
+            ctx = np.ascontiguousarray(self._ctx[idx])
             qpos, qvel = np.empty((m, self.nq)), np.empty((m, self.nv))
         self._lib.sim_frame_batch(
-            ctx.ctypes.data,
+            data_address(ctx),
             m,
-            deliver.ctypes.data,
-            post.ctypes.data,
-            n_kicks.ctypes.data,
-            qpos.ctypes.data,
-            qvel.ctypes.data,
+            data_address(np.ascontiguousarray(deliver, dtype=np.int32)),
+            data_address(np.ascontiguousarray(post, dtype=np.uint8)),
+            data_address(n_kicks),
+            data_address(qpos),
+            data_address(qvel),
         )
         if fields is not None:
             self.qpos[idx] = qpos
