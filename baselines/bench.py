@@ -323,9 +323,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--fields", type=int, default=BATCH_FIELDS, help="fields of the batched benches"
     )
+    parser.add_argument(
+        "--against",
+        metavar="REV",
+        default=None,
+        help="instead: this checkout's env speeds against commit REV's, interleaved "
+        "(baselines.bench_compare)",
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="--against: interleaved rounds (best kept)"
+    )
+
+
+def _run_against(args: argparse.Namespace) -> int:
+    from baselines import bench_compare
+
+    if args.rounds < 1:
+        raise SystemExit(f"--rounds must be >= 1, got {args.rounds}")
+    result = bench_compare.compare(args.against, rounds=args.rounds)
+    print("\n".join(bench_compare.table(result)))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2))
+        print(f"wrote {args.json}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.against is not None:
+        return _run_against(args)
     names = args.only or list(BENCHES)
     rows: list[Row] = []
     for name in names:
