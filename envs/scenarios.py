@@ -6,8 +6,8 @@ testable on its own:
 * layouts: :func:`sample_throw_in` (the section 5 throw-in: kicker, receivers, defenders)
   and :func:`sample_kickoff` (kick-off formation with jitter), drawing only from the
   generator they are given;
-* the referee's geometry: :func:`ball_status` (in play, goal, over a touch line, over a goal
-  line) and :func:`touch_line_crossing` (where the ball left);
+* the referee's geometry, re-exported from :mod:`envs.tasks.referee`: :func:`ball_status`,
+  :func:`touch_line_crossing`, :func:`restart_placement`, :func:`restart_clearance`;
 * scripted drivers, callables ``driver(world, row) -> RobotCommand`` (the
   :data:`envs.common.Prior` signature) for the robots not under learning:
   :class:`ThrowInKicker` (circle the ball, then pass, after section 5 of the paper),
@@ -22,16 +22,30 @@ episode is a function of the env's seed and the agents' actions.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from envs.common import sample_range
 from envs.field_config import FieldConfig
+from envs.tasks.referee import (  # re-exported: the referee's geometry lives there
+    BALL_IN_PLAY,
+    GOAL_NEG_X,
+    GOAL_POS_X,
+    OVER_GOAL_LINE,
+    OVER_TOUCH_LINE,
+    RESTART_BALL_GAP_M,
+    ball_status,
+    restart_clearance,
+    restart_placement,
+    touch_line_crossing,
+)
 from envs.world import home_poses
 from firmware_model.config import KICK_POWER_MAX
 from firmware_model.packet import KICK_ARM, RobotCommand
-from host.world import BLUE, YELLOW, WorldArrays
+from host.world import BLUE, WorldArrays
 
 __all__ = [
     "BALL_IN_PLAY",
@@ -43,12 +57,16 @@ __all__ = [
     "OVER_GOAL_LINE",
     "OVER_TOUCH_LINE",
     "OpenPlayPlayer",
+    "RESTART_BALL_GAP_M",
     "Receiver",
     "ThrowInKicker",
     "ThrowInParams",
     "ball_status",
+    "check_in_range",
     "kick_power_for_speed",
     "sample_kickoff",
+    "restart_clearance",
+    "restart_placement",
     "sample_throw_in",
     "touch_line_crossing",
 ]
@@ -59,16 +77,6 @@ LAYOUT_CLEARANCE_M = 0.1
 """Gap kept between robot hulls, and between a hull and the field lines, in sampled layouts."""
 MAX_LAYOUT_TRIES = 200
 """Rejection-sampling attempts per robot before a layout is declared impossible."""
-
-# ball_status codes
-BALL_IN_PLAY = "in_play"
-GOAL_POS_X = "goal_pos_x"
-"""The ball is wholly over the +x goal line between the posts (blue scores)."""
-GOAL_NEG_X = "goal_neg_x"
-"""The ball is wholly over the -x goal line between the posts (yellow scores)."""
-OVER_TOUCH_LINE = "touch_line"
-OVER_GOAL_LINE = "goal_line"
-
 
 def _unit(angle: float) -> np.ndarray:
     return np.array([math.cos(angle), math.sin(angle)])
@@ -122,8 +130,20 @@ class ThrowInParams:
     defender_distance_m: Range = (0.6, 2.5)
     spread_deg: float = 75.0
 
+    LIMITS: ClassVar[dict[str, tuple[float, float, str]]] = {
+        "ball_x_m": (-6.0, 6.0, "along the touch line; the field's own ends are checked too"),
+        "ball_inset_m": (0.0, 1.0, "inside the touch line"),
+        "kicker_distance_m": (0.111, 1.0, "the hull (89 mm) plus the ball (21.5 mm) at least"),
+        "rotation_deg": (0.0, 180.0, "an angle at the ball"),
+        "receiver_distance_m": (0.3, 6.0, "off the ball, on the field"),
+        "defender_distance_m": (0.5, 6.0, "the rules' 0.5 m from the ball at least"),
+        "spread_deg": (0.0, 90.0, "within the inward half-plane"),
+    }
+    """Physical range of every start keyword: ``(low, high, why)``, ends included."""
+
     def validate(self) -> None:
-        """Raise ``ValueError`` for a malformed range (checked at env construction)."""
+        """Raise ``ValueError`` for a malformed range or a value outside :attr:`LIMITS`
+        (naming the keyword, the value and the range; checked at env construction)."""
         rng = np.random.default_rng(0)
         for name in (
             "ball_x_m",
@@ -139,6 +159,17 @@ class ThrowInParams:
             raise ValueError(f"defender_distance_m must keep >= 0.5 m from the ball, got {low}")
         if not 0.0 < self.spread_deg <= 90.0:
             raise ValueError(f"spread_deg must be in (0, 90], got {self.spread_deg}")
+        for name, (lo, hi, why) in self.LIMITS.items():
+            check_in_range(name, getattr(self, name), lo, hi, why)
+
+
+def check_in_range(name: str, value: Range, low: float, high: float, why: str = "") -> None:
+    """Raise ``ValueError`` unless ``value`` (a number or both ends of a ``(low, high)``
+    pair) lies in ``[low, high]``; the message names the keyword, the value and the range."""
+    ends = value if isinstance(value, (tuple, list)) else (value,)
+    if not all(isinstance(v, numbers.Real) and low <= float(v) <= high for v in ends):
+        note = f" ({why})" if why else ""
+        raise ValueError(f"{name}={value!r} is outside its range [{low}, {high}]{note}")
 
 
 def sample_throw_in(
@@ -234,134 +265,6 @@ def sample_kickoff(
     poses[inside, :2] *= (r_min / d[inside])[:, None]
     poses[:, 2] = np.mod(poses[:, 2] + math.pi, 2.0 * math.pi) - math.pi
     return Layout(robot_poses=poses, ball_pos=(0.0, 0.0))
-
-
-# ---------------------------------------------------------------------------------- referee
-
-
-def ball_status(ball_xyz: np.ndarray, field: FieldConfig, ball_radius_m: float) -> str:
-    """Where the ball is, for the referee.
-
-    A ball is out of play once it is wholly over a line's outer edge (the lines lie inside
-    the playing area): ``|x| > half_length + r`` or ``|y| > half_width + r``. Over a goal line
-    between the posts (``|y| < goal_width / 2``) and below the goal's height it is a goal
-    (:data:`GOAL_POS_X`: scored on the +x goal, :data:`GOAL_NEG_X`: on the -x goal).
-
-    Returns:
-        One of :data:`BALL_IN_PLAY`, :data:`GOAL_POS_X`, :data:`GOAL_NEG_X`,
-        :data:`OVER_TOUCH_LINE`, :data:`OVER_GOAL_LINE`.
-    """
-    x, y, z = float(ball_xyz[0]), float(ball_xyz[1]), float(ball_xyz[2])
-    if abs(x) > field.half_length_m + ball_radius_m:
-        if abs(y) < 0.5 * field.goal_width_m and z < field.goal_height_m:
-            return GOAL_POS_X if x > 0 else GOAL_NEG_X
-        return OVER_GOAL_LINE
-    if abs(y) > field.half_width_m + ball_radius_m:
-        return OVER_TOUCH_LINE
-    return BALL_IN_PLAY
-
-
-def touch_line_crossing(
-    prev_xy: np.ndarray, xy: np.ndarray, field: FieldConfig, ball_radius_m: float
-) -> float:
-    """The x at which the ball, moving from ``prev_xy`` to ``xy`` in one frame, went wholly
-    over the touch line (linear interpolation; ``xy[0]`` if it was already over)."""
-    line = field.half_width_m + ball_radius_m
-    y0, y1 = abs(float(prev_xy[1])), abs(float(xy[1]))
-    if y1 <= y0 or y0 >= line:
-        return float(xy[0])
-    f = (line - y0) / (y1 - y0)
-    return float(prev_xy[0] + f * (xy[0] - prev_xy[0]))
-
-
-RESTART_BALL_GAP_M = 0.01
-"""At a restart, the awarded team's robots keep at least this gap between hull and ball."""
-
-
-def restart_placement(
-    over_touch_line: bool,
-    prev_ball_xy: np.ndarray,
-    ball: np.ndarray,
-    toucher_team: int,
-    field: FieldConfig,
-    ball_radius_m: float,
-    corner_inset_m: float,
-) -> tuple[str, tuple[float, float], int]:
-    """Where and to whom the ball goes after it left the field without a goal.
-
-    Over a touch line: a throw-in where it crossed (kept ``corner_inset_m`` from the corners)
-    for the team that did not touch it last (the team defending that half when nobody did).
-    Over a goal line: a corner kick for the attackers when the defenders touched it last,
-    else a goal kick for the defenders, from the spot ``corner_inset_m`` inside that corner.
-
-    Args:
-        over_touch_line: the ball went over a touch line (else a goal line, not in goal).
-        prev_ball_xy: (2,) the ball's position at the previous frame.
-        ball: the ball now, ``(x, y, ...)``.
-        toucher_team: team code of the last robot that touched it, -1 for none.
-        field, ball_radius_m, corner_inset_m: the geometry.
-
-    Returns:
-        ``(kind, spot, award)``: ``"throw_in"``, ``"corner_kick"`` or ``"goal_kick"``, the
-        ball's spot and the team awarded the ball.
-    """
-    hl, hw = field.half_length_m, field.half_width_m
-    inset = corner_inset_m
-    if over_touch_line:
-        x = touch_line_crossing(prev_ball_xy, ball[:2], field, ball_radius_m)
-        spot = (float(np.clip(x, -hl + inset, hl - inset)), math.copysign(hw, ball[1]))
-        if toucher_team < 0:
-            award = BLUE if spot[0] < 0 else YELLOW  # the team defending that half
-        else:
-            award = 1 - toucher_team
-        return "throw_in", spot, award
-    side = 1.0 if ball[0] > 0 else -1.0
-    defending = YELLOW if side > 0 else BLUE
-    spot = (side * (hl - inset), math.copysign(hw - inset, ball[1]))
-    if toucher_team == defending:
-        return "corner_kick", spot, 1 - defending
-    return "goal_kick", spot, defending
-
-
-def restart_clearance(
-    spot: tuple[float, float],
-    poses: np.ndarray,
-    teams: np.ndarray,
-    award: int,
-    clearance_m: float,
-    robot_radius_m: float,
-    ball_radius_m: float,
-    field: FieldConfig,
-) -> dict[int, tuple[float, float, float]]:
-    """The robots to move before a restart at ``spot``, and where: every robot of the other
-    team closer than ``clearance_m`` to the spot, and of the awarded team closer than its
-    hull plus the ball plus :data:`RESTART_BALL_GAP_M`, is pushed straight away from the
-    spot to that distance (kept inside the walls), its heading kept.
-
-    Args:
-        poses: (n, 3) world ``(x, y, yaw)`` of the robots.
-        teams: (n,) team codes.
-
-    Returns:
-        ``{row: (x, y, yaw)}`` of the robots that move.
-    """
-    bx, by = spot
-    lim_x = field.wall_inner_x_m - robot_radius_m
-    lim_y = field.wall_inner_y_m - robot_radius_m
-    own_way = robot_radius_m + ball_radius_m + RESTART_BALL_GAP_M
-    moved: dict[int, tuple[float, float, float]] = {}
-    for k, ((px, py, yaw), team) in enumerate(zip(poses.tolist(), teams.tolist(), strict=True)):
-        need = own_way if team == award else clearance_m
-        dx, dy = px - bx, py - by
-        d = math.hypot(dx, dy)
-        if d >= need:
-            continue
-        if d < 1e-9:  # exactly on the spot: move towards the field centre
-            dx, dy, d = -bx, -by, math.hypot(bx, by) or 1.0
-        x = float(np.clip(bx + dx / d * need, -lim_x, lim_x))
-        y = float(np.clip(by + dy / d * need, -lim_y, lim_y))
-        moved[k] = (x, y, yaw)
-    return moved
 
 
 # ---------------------------------------------------------------------------------- drivers
