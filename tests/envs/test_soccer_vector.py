@@ -1,5 +1,5 @@
-"""SoccerVectorEnv: exact equivalence with SSLSoccerEnv, vector-env conventions, seeding,
-errors, and a 6v6 random run."""
+"""SoccerVectorEnv: field i of K equals the one-field SSLSoccerEnv seeded for field i,
+vector-env conventions, seeding, errors, and a 6v6 random run."""
 
 from __future__ import annotations
 
@@ -56,7 +56,8 @@ def _compare(
     sim_config: SimConfig = EXACT,
     **kwargs,
 ) -> dict[str, set]:
-    """Step SoccerVectorEnv and one SSLSoccerEnv per field (seeded seed + i) side by side
+    """Step SoccerVectorEnv and one SSLSoccerEnv (its K=1 view) per field (seeded seed + i)
+    side by side
     with the same actions; assert equal observations, rewards, terminations, truncations
     and every info key; return what happened (restarts, outcomes, touches, resets).
 
@@ -84,10 +85,7 @@ def _compare(
     for t in range(frames):
         for i, ball, vel, robots, hold in plan.get(t, []):
             v.place_ball(i, ball, vel, robots=robots)
-            s = scalars[i]
-            for row, pose in (robots or {}).items():
-                s.core.world.set_robot(s.core.data, row, pose)
-            s.place_ball(ball, vel)
+            scalars[i].place_ball(ball, vel, robots=robots)
             if hold is not None:
                 holds.append((i, agents.index(hold[0]), hold[1], t + hold[2]))
         acts = _chase(obs, rng)

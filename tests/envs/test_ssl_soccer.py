@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import mujoco
 import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
@@ -58,7 +57,7 @@ def _run(e: SSLSoccerEnv, actions_fn, frames: int, check: bool = True) -> list[t
 
 
 def _truth(e: SSLSoccerEnv):
-    return e.core.true_state()
+    return e.core.true_state().field(0)
 
 
 # ---------------------------------------------------------------------------- PettingZoo API
@@ -117,8 +116,8 @@ def test_observations_come_from_the_tracker() -> None:
     obs = _run(e, _zeros, 20)[-1][0]
     spec = ObservationSpec(1, 2, half_length_m=HL, half_width_m=HW)
     targets = np.array([[HL, 0.0]])
-    tracked = build_observations(e.core.world_state(), np.array([0]), spec, targets)[0]
-    truth = build_observations(e.core.true_state(), np.array([0]), spec, targets)[0]
+    tracked = build_observations(e.core.world_state().field(0), np.array([0]), spec, targets)[0]
+    truth = build_observations(_truth(e), np.array([0]), spec, targets)[0]
     np.testing.assert_array_equal(obs["blue_0"], tracked)
     assert not np.array_equal(obs["blue_0"], truth)  # vision noise and latency
 
@@ -258,9 +257,7 @@ def test_terms_follow_their_weights() -> None:
 def test_goal_is_detected_and_terminates() -> None:
     e = parallel_env("open_play", n_blue=3, n_yellow=3)
     e.reset(seed=0)
-    e.core.world.set_ball(e.core.data, (HL - 0.3, 0.35, R_BALL), (2.5, 0.0, 0.0))
-    mujoco.mj_forward(e.core.model, e.core.data)
-    e.core.ball.reset(e.core.data)
+    e.place_ball((HL - 0.3, 0.35, R_BALL), (2.5, 0.0, 0.0))
     steps = _run(e, _zeros, 30)
     obs, rewards, terms, truncs, infos = steps[-1]
     assert all(terms.values()) and not any(truncs.values()) and e.agents == []
@@ -294,11 +291,9 @@ def test_ball_kicked_over_the_touch_line_is_a_throw_in_for_the_opponents(backend
     contacts / kick events (per physics step with the Python loop, per frame otherwise)."""
     e = parallel_env("open_play", n_blue=3, n_yellow=3, backend=backend)
     e.reset(seed=2)
-    core = e.core
     x0, y0 = 1.0, HW - 0.4
-    core.world.set_robot(core.data, 1, (x0, y0, math.pi / 2))
-    core.world.set_robot(core.data, 4, (x0 + 0.3, HW - 0.2, 0.0))  # yellow_1 by the spot
-    e.place_ball((x0, y0 + GEOMETRY.front_distance_m + R_BALL + 0.002))
+    robots = {1: (x0, y0, math.pi / 2), 4: (x0 + 0.3, HW - 0.2, 0.0)}  # yellow_1 by the spot
+    e.place_ball((x0, y0 + GEOMETRY.front_distance_m + R_BALL + 0.002), robots=robots)
     kick = {**_zeros(e), "blue_1": np.array([0, 0, 0, 0.5, -1, -1], dtype=np.float32)}
     steps = _run(e, lambda _: kick, 40)
     restart = next(s for s in steps if s[4]["blue_0"]["restart"])
@@ -324,8 +319,7 @@ def test_ball_kicked_over_the_own_goal_line_is_a_corner_kick(backend) -> None:
     e = parallel_env("open_play", n_blue=2, n_yellow=2, backend=backend)
     e.reset(seed=2)
     x0, y0 = HL - 0.4, -1.5  # yellow_1 (row 3) kicks over its own goal line, wide of the post
-    e.core.world.set_robot(e.core.data, 3, (x0, y0, 0.0))
-    e.place_ball((x0 + GEOMETRY.front_distance_m + R_BALL + 0.002, y0))
+    e.place_ball((x0 + GEOMETRY.front_distance_m + R_BALL + 0.002, y0), robots={3: (x0, y0, 0.0)})
     kick = {**_zeros(e), "yellow_1": np.array([0, 0, 0, 0.5, -1, -1], dtype=np.float32)}
     steps = _run(e, lambda _: kick, 40)
     info = next(s for s in steps if s[4]["blue_0"]["restart"])[4]
@@ -498,7 +492,7 @@ def test_6v6_random_play_is_finite_and_warning_free() -> None:
         assert all(np.all(np.isfinite(o)) for o in obs.values())
         assert all(math.isfinite(r) for r in rewards.values())
     assert e.core.warnings() == {}
-    assert np.all(np.isfinite(e.core.data.qpos))
+    assert np.all(np.isfinite(e.core.qpos))
 
 
 def test_residual_prior_drives_robots_to_the_ball() -> None:
