@@ -78,6 +78,7 @@ LAYOUT_CLEARANCE_M = 0.1
 MAX_LAYOUT_TRIES = 200
 """Rejection-sampling attempts per robot before a layout is declared impossible."""
 
+
 def _unit(angle: float) -> np.ndarray:
     return np.array([math.cos(angle), math.sin(angle)])
 

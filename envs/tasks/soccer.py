@@ -47,12 +47,16 @@ def _zero_sum(task: SoccerTask, value: np.ndarray) -> np.ndarray:
 
 def term_pass(task: SoccerTask, truth: BatchWorldArrays, ev: dict) -> np.ndarray:
     """+1 to blue at a throw-in success (zero-sum)."""
+    if not ev["success"].any():
+        return task.zeros
     return _zero_sum(task, ev["success"].astype(np.float64))
 
 
 def term_turnover(task: SoccerTask, truth: BatchWorldArrays, ev: dict) -> np.ndarray:
     """-1 to blue at interception, foul or ball out (zero-sum)."""
     lost = (ev["outcome"] != "") & ~ev["success"]
+    if not lost.any():
+        return task.zeros
     return _zero_sum(task, np.where(lost, -1.0, 0.0))
 
 
@@ -63,6 +67,8 @@ def term_pass_progress(task: SoccerTask, truth: BatchWorldArrays, ev: dict) -> n
 
 def term_goal(task: SoccerTask, truth: BatchWorldArrays, ev: dict) -> np.ndarray:
     """+1 to the scoring team, -1 to the other."""
+    if not ev["goal"].any():
+        return task.zeros
     return _zero_sum(task, ev["goal"].astype(np.float64))
 
 
@@ -75,6 +81,8 @@ def term_out_of_play(task: SoccerTask, truth: BatchWorldArrays, ev: dict) -> np.
     """-1 to the last toucher's team when the ball goes out (not a goal), +1 to the other;
     0 when no toucher is known."""
     known = ev["out"] & (ev["toucher"] >= 0)
+    if not known.any():
+        return task.zeros
     blue = task.team[np.maximum(ev["toucher"], 0)] == BLUE
     return _zero_sum(task, np.where(known, np.where(blue, -1.0, 1.0), 0.0))
 
@@ -168,6 +176,8 @@ class SoccerTask:
         self.hull = self.robot_radius + self.ball_radius
         self.inference = R.TouchInference()
         self.ones = np.ones((k, n))
+        self.zeros = np.zeros((k, n))  # a term's value when nothing happened (never written)
+        self.teams = np.array([*TEAMS, ""], dtype=object)  # award -> name, [-1] -> ""
         self.rngs: list[np.random.Generator] = []
         self.slide = np.zeros(k)  # per field: a frame of sliding deceleration
         self.ground = np.zeros(k)  # per field: resting height + tolerance
@@ -403,7 +413,10 @@ class SoccerTask:
         else:
             ev = self._referee_open_play(truth)
         ev["dist"] = dist
-        terms = {name: w * fn(self, truth, ev) for name, fn, w in self.terms}
+        terms = {}
+        for name, fn, w in self.terms:
+            raw = fn(self, truth, ev)
+            terms[name] = raw if raw is self.zeros else w * raw
         if self.scenario == "throw_in":
             self.remember(truth)
         else:
@@ -536,7 +549,6 @@ class SoccerTask:
 
     def metrics(self, ev: dict) -> dict[str, np.ndarray]:
         """The per-field metrics of a frame's events (K,) each; ``goal`` from blue's side."""
-        teams = np.array([*TEAMS, ""], dtype=object)
         base = {
             "frame": self.frames.copy(),
             "outcome": ev["outcome"],
@@ -545,7 +557,7 @@ class SoccerTask:
             "score_blue": self.score[:, BLUE].copy(),
             "score_yellow": self.score[:, YELLOW].copy(),
             "restart": ev["restart"],
-            "restart_team": teams[ev["award"]],
+            "restart_team": self.teams[ev["award"]],
             "last_touch": self.names[ev["toucher"]],
             "ball_status": R.STATUS[ev["status"]],
         }
