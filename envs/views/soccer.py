@@ -157,10 +157,11 @@ class SoccerVectorEnv(_TaskView, VectorEnv):
         groups = self.task.observe(w, idx)
         if len(groups) == 1:
             return groups[0][1]
-        obs = np.empty((w.ball.shape[0], self.n_agents, self.single_observation_space.shape[0]))
+        size = self.single_observation_space.shape[0]
+        obs = np.empty((w.ball.shape[0], self.n_agents, size), np.float32)
         for a, block in groups:
             obs[:, a] = block
-        return obs.astype(np.float32)
+        return obs
 
     def _infos(self, ev: dict) -> dict[str, np.ndarray]:
         """The task's per-field metrics, one entry per sub-env (``goal`` per agent's side)."""
@@ -377,6 +378,8 @@ class SSLSoccerEnv(_TaskView, ParallelEnv):
                     raise ValueError(
                         f"action of {a} must be {ACTION_SIZE} numbers, got {actions[a]!r}"
                     )
+        if acts is None:  # every action looks right alone, yet they do not stack
+            raise ValueError(f"actions must be {ACTION_SIZE} numbers per agent, got {actions!r}")
         finite = np.isfinite(acts).all(axis=1)
         if not finite.all():
             a = int(np.flatnonzero(~finite)[0])

@@ -27,7 +27,8 @@ SSL_SOCCER_DOC = """RoboCup SSL multi-robot soccer on the full simulated loop (p
 
     Out-of-range values follow the packet's documented clamp (not an error); NaN or inf
     raise ``ValueError`` naming the agent. With a ``prior`` the action is a residual: the
-    command is ``prior_action + residual_scale * action`` (:class:`envs.common.Controller`).
+    command is ``prior_action + residual_scale * action``
+    (:meth:`envs.tasks.soccer.SoccerTask.step`).
 
     **Observation** (each agent), ``Box(-inf, inf, (n,), float32)``,
     :func:`host.observation.build_observations` on the tracker's world (never ground truth),

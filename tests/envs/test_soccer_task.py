@@ -158,3 +158,54 @@ def test_bad_actions_name_the_agent() -> None:
         e.step({**zeros, "blue_0": None})
     e.step(zeros)  # nothing was stepped by the refused calls
     assert e.core.frame[0] == 1 and math.isfinite(e.core.t[0])
+
+
+def test_frame_touches_infers_impacts_and_counts_kicks() -> None:
+    """The one touch function (the swap point for the core's per-step record): an impact
+    near a hull is that robot's touch, a kick is its robot's, far or in-flight changes
+    are nobody's."""
+    from types import SimpleNamespace
+
+    from envs.tasks.referee import TouchInference, frame_touches
+    from host.world import BatchWorldArrays
+
+    k, n, hull = 4, 2, 0.089 + 0.0215
+    field = SimpleNamespace(data=SimpleNamespace(ncon=0))
+    core = SimpleNamespace(
+        fields=[field] * k,
+        kicked=np.array([False, True, False, False]),
+        kicks=[(1, 1, 0.0, 3.0, False)],
+        frame_dt=1 / 60,
+        dt=1 / 600,
+    )
+    prev = np.zeros((k, 6))
+    prev[:, 2] = 0.0215
+    ball = prev.copy()
+    ball[[0, 2, 3], 3] = 2.0  # fields 0, 2, 3: the ball speeds up
+    ball[3, 2] = 0.2  # field 3: in flight (a bounce, not a touch)
+    robots = np.zeros((k, n, 6))
+    robots[:, 0, 0] = hull + 0.01  # robot 0 within reach of the ball ...
+    robots[2, 0, 0] = hull + 0.5  # ... except on field 2
+    robots[:, 1, 0] = 3.0
+    truth = BatchWorldArrays(
+        t=np.zeros(k),
+        ball=ball,
+        ball_visible=np.ones(k, bool),
+        robot_ids=np.arange(n),
+        robot_team=np.zeros(n, np.int64),
+        robots=robots,
+        robot_visible=np.ones((k, n), bool),
+    )
+    dist = np.hypot(robots[..., 0] - ball[:, None, 0], robots[..., 1] - ball[:, None, 1])
+    touched, last = frame_touches(
+        core,
+        truth,
+        prev,
+        dist,
+        hull,
+        np.full(k, 0.005),
+        np.full(k, 0.0215 + 0.005),
+        TouchInference(),
+    )
+    assert last.tolist() == [0, 1, -1, -1]
+    assert touched.tolist() == [[True, False], [False, True], [False, False], [False, False]]
