@@ -155,7 +155,11 @@ class SimContext(ctypes.Structure):
         ("ball_sensor", _ptr),
         ("kicks", _ptr),
         ("max_kicks", _i32),
-        ("pad_", _i32),
+        ("ball_geom", _i32),
+        ("geom_robot", _ptr),
+        ("touched", _ptr),
+        ("touch_order", _ptr),
+        ("n_touch", _ptr),
     ]
 
 

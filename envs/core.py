@@ -61,16 +61,20 @@ import numpy as np
 from envs import _frame_native
 from envs.ball import BallPhysics
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig
+from envs.physics import FieldPhysics, randomized_config, world_for
+from envs.radio_queue import RadioQueue
 from envs.vision import VisionConfig, VisionModel
+from envs.vision_batch import BatchVision
 from envs.world import World
-from firmware_model._native import select_backend
+from firmware_model._native import data_address, select_backend
 from firmware_model.config import RadioConfig, RobotConfig, radio_preset
-from firmware_model.firmware import Firmware
+from firmware_model.firmware import CMD_FIELDS, Firmware
 from firmware_model.frame import FrameDecoder, encode_frame
 from firmware_model.packet import RobotCommand
 from firmware_model.radio import RadioChannel
 from host.tracker import Tracker, TrackerConfig
-from host.world import BLUE, YELLOW, WorldArrays
+from host.tracker_batch import BatchTracker
+from host.world import BLUE, YELLOW, BatchWorldArrays, WorldArrays
 
 TEAMS = ("blue", "yellow")
 BACKENDS = ("auto", "c", "python")
@@ -173,11 +177,6 @@ class SimConfig:
             raise ValueError("SimConfig needs at least one robot")
         if self.warmup_frames < 1:
             raise ValueError("SimConfig.warmup_frames must be >= 1")
-
-
-def _scaled(cfg, **scales):
-    """``dataclasses.replace`` with each named field multiplied by its scale."""
-    return dataclasses.replace(cfg, **{k: getattr(cfg, k) * v for k, v in scales.items()})
 
 
 class SimCore:
@@ -285,6 +284,17 @@ class SimCore:
             ctx.ball_sensor = self._sensor.ctypes.data
             ctx.kicks = ctypes.addressof(self._kick_buffer)
             ctx.max_kicks = len(self._kick_buffer)
+            # the touch record of the C loop (SimCore does not expose it)
+            self._touch_buffers = (
+                np.full(self.model.ngeom, -1, dtype=np.int32),
+                np.zeros(n, dtype=np.uint8),
+                np.zeros(n, dtype=np.int32),
+                np.zeros(1, dtype=np.int32),
+            )
+            ctx.ball_geom = int(self.world.ball_geom_id)
+            ctx.geom_robot, ctx.touched, ctx.touch_order, ctx.n_touch = (
+                a.ctypes.data for a in self._touch_buffers
+            )
             self._c_frame = functools.partial(self._lib.sim_frame, ctypes.addressof(ctx))
         self._built_for = cfg
         self.t = 0.0
@@ -292,37 +302,7 @@ class SimCore:
         self.kicks: list[tuple[int, float, float, bool]] = []
 
     def _randomized(self, rng: np.random.Generator) -> SimConfig:
-        base = self._base
-        r = base.randomization
-        if not r.active:
-            return base
-
-        def u(rng_range: tuple[float, float]) -> float:
-            return float(rng.uniform(*rng_range))
-
-        robot = base.robot
-        g_scale = u(r.robot_mass)
-        robot = dataclasses.replace(
-            robot,
-            geometry=_scaled(robot.geometry, mass_kg=g_scale),
-            traction=_scaled(robot.traction, friction_coefficient=u(r.traction)),
-            motor=_scaled(robot.motor, torque_constant_nm_a=u(r.motor_torque_constant)),
-        )
-        d_scale = u(r.ball_deceleration)
-        ball = _scaled(base.ball, slide_deceleration_m_s2=d_scale, roll_deceleration_m_s2=d_scale)
-        n_scale = u(r.vision_noise)
-        v = base.vision
-        vision = dataclasses.replace(
-            v,
-            ball_sigma_m=v.ball_sigma_m * n_scale,
-            robot_sigma_m=v.robot_sigma_m * n_scale,
-            yaw_sigma_rad=v.yaw_sigma_rad * n_scale,
-            transport_delay_s=max(0.0, v.transport_delay_s + u(r.vision_latency_ms) / 1000.0),
-        )
-        radio = dataclasses.replace(
-            base.radio, latency_ms=max(0.0, base.radio.latency_ms + u(r.radio_latency_ms))
-        )
-        return dataclasses.replace(base, robot=robot, ball=ball, vision=vision, radio=radio)
+        return randomized_config(self._base, rng)
 
     # ------------------------------------------------------------------ episode
 
@@ -622,3 +602,410 @@ class SimCore:
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings raised since the last reset."""
         return self.world.warnings(self.data)
+
+
+CORE_BACKENDS = ("auto", "c", "python", "numpy")
+"""Backends of :class:`Core` (``"numpy"``: the old name of the reference, ``"python"``)."""
+
+
+class Core:
+    """``n_fields`` >= 1 fields of the same robots, stepped one 1/60 s frame at a time.
+
+    Every frame runs, for every field, the loop of this module's docstring: the command
+    rows go through the radio (:class:`~envs.radio_queue.RadioQueue`), the firmware,
+    ``steps_per_frame`` physics steps (:class:`~envs.physics.FieldPhysics`), the vision
+    (:class:`~envs.vision_batch.BatchVision`) and the host's tracker
+    (:class:`~host.tracker_batch.BatchTracker`). With the noiseless vision and the ideal
+    radio nothing is random and field ``i`` gives :class:`SimCore`'s episode bit for bit.
+
+    Backends: ``"c"`` runs every field's frame in one C call (``sim_frame_batch`` in
+    ``envs/csrc/frame.c``) and the radio queue and vision in C (``envs/csrc/pipeline.c``);
+    ``"python"`` is the reference (:meth:`FieldPhysics.frame_python
+    <envs.physics.FieldPhysics.frame_python>` per field, the NumPy radio queue, vision and
+    tracker) and runs without a compiler; ``"auto"`` takes C when the frame library
+    builds, else Python with a :class:`RuntimeWarning`. Both give the same run bit for bit.
+
+    Randomness: the generator passed to the constructor (or :meth:`seed`) draws the radio
+    and vision noise of every field; :meth:`reset` takes a generator per field for its
+    domain randomisation. One seed and the same calls give the same run.
+
+    Attributes:
+        config: the base configuration (each field's randomised one: ``fields[i].config``).
+        n_fields: K.
+        fields: per field its :class:`~envs.physics.FieldPhysics` (``data``, ``world``,
+            ``firmware``, ``ball``, ``config``).
+        n_robots, robot_names, robot_team, robot_ids: the robots (blue first), as
+            :class:`SimCore`'s.
+        dt, steps_per_frame, frame_dt: the physics step, steps per frame, frame length.
+        t: (K,) simulated time of each field since its reset.
+        frame: (K,) frames stepped since each field's reset (warm-up excluded).
+        kicked: (K,) bool, some kick hit the ball in the last :meth:`step`.
+        kicks: the last step's kicks, ``(field, robot, t, speed, chip)``; ``t`` is the
+            start of the physics step in which the kicker fired.
+        qpos, qvel: (K, nq) / (K, nv) every field's state after the last frame (read only).
+        commands: (K, n, 8) int32, the command rows the firmware read last.
+        backend: ``"c"`` or ``"python"``.
+
+    Args:
+        config: the configuration of every field (defaults when ``None``).
+        n_fields: fields (>= 1).
+        rng: the generator of the radio and vision noise (``default_rng()`` when None).
+        backend: ``"auto"``, ``"c"`` or ``"python"`` (``"numpy"`` is taken as
+            ``"python"``).
+
+    Raises:
+        envs._frame_native.FrameBuildError: ``backend="c"`` and the frame library cannot
+            be built.
+    """
+
+    def __init__(
+        self,
+        config: SimConfig | None = None,
+        n_fields: int = 1,
+        rng: np.random.Generator | None = None,
+        backend: str = "auto",
+    ) -> None:
+        if int(n_fields) != n_fields or n_fields < 1:
+            raise ValueError(f"n_fields must be a positive integer, got {n_fields!r}")
+        if backend not in CORE_BACKENDS:
+            raise ValueError(f"backend must be one of {CORE_BACKENDS}, got {backend!r}")
+        self.config = cfg = SimConfig() if config is None else config
+        self.n_fields = k = int(n_fields)
+        self._lib = lib = None
+        if backend in ("auto", "c"):
+            self._lib = lib = select_backend(
+                backend, _frame_native.load, "C frame loop", fallback="the Python loop"
+            )
+        self.backend = "python" if lib is None else "c"
+        world = world_for(cfg)
+        self._setup_robots(cfg, world)
+        n = self.n_robots
+        self.commands = np.zeros((k, n, CMD_FIELDS), dtype=np.int32)
+        self.qpos = np.zeros((k, self.nq))
+        self.qvel = np.zeros((k, self.nv))
+        self._touched = np.zeros((k, n), dtype=np.uint8)
+        self._order = np.zeros((k, n), dtype=np.int32)
+        self._n_touch = np.zeros(k, dtype=np.int32)
+        self.fields = [
+            FieldPhysics(
+                cfg,
+                world,
+                self.commands[i],
+                (self._touched[i], self._order[i], self._n_touch[i : i + 1]),
+                lib is not None,
+            )
+            for i in range(k)
+        ]
+        self._ctx = np.zeros(k, dtype=np.uintp)
+        for i in range(k):
+            self._attach(i)
+        self._rng = np.random.default_rng() if rng is None else rng
+        self.t = np.zeros(k)
+        self.frame = np.zeros(k, dtype=np.int64)
+        self.kicked = np.zeros(k, dtype=bool)
+        self.kicks: list[tuple[int, int, float, float, bool]] = []
+        self._n_kicks = np.zeros(k, dtype=np.int32)
+        self._all = np.arange(k)
+        self._started = np.zeros(k, dtype=bool)
+        self.radio_queue = RadioQueue(
+            cfg.radio, k, self.robot_team, self.robot_ids, self.steps_per_frame, self.dt,
+            self.commands, self.t, self._rng, lib,
+        )  # fmt: skip
+        self.radio = self.radio_queue.radio
+        native = "c" if lib is not None else "numpy"
+        self.vision = BatchVision(cfg.vision, k, n, self._rng, native)
+        self.tracker = BatchTracker(
+            cfg.tracker, k, self.robot_ids, self.robot_team, "auto" if lib else "numpy"
+        )
+        self._init_fast()
+
+    def _setup_robots(self, cfg: SimConfig, world: World) -> None:
+        self.n_robots = world.n_robots
+        self.robot_names = world.robot_names
+        self.robot_team = np.array([BLUE] * cfg.n_blue + [YELLOW] * cfg.n_yellow, dtype=np.int8)
+        self.robot_ids = np.r_[np.arange(cfg.n_blue), np.arange(cfg.n_yellow)].astype(np.int64)
+        self.dt = world.timestep_s
+        self.steps_per_frame = world.steps_per_frame
+        self.frame_dt = self.dt * self.steps_per_frame
+        self.nq, self.nv = world.model.nq, world.model.nv
+        self._ball_q, self._ball_v = world.ball_qpos_adr, world.ball_qvel_adr
+
+    def seed(self, seed: int | None) -> None:
+        """Reseed the core's noise generator in place (the radio and vision share it)."""
+        self._rng.bit_generator.state = np.random.default_rng(seed).bit_generator.state
+
+    # ------------------------------------------------------------------ fields
+
+    def _attach(self, i: int) -> None:
+        """Record field ``i``'s C context (after a build)."""
+        ctx = self.fields[i].context
+        self._ctx[i] = 0 if ctx is None else ctypes.addressof(ctx)
+
+    def field_config(self, i: int) -> SimConfig:
+        """Field ``i``'s configuration this episode (randomised when that is on)."""
+        return self.fields[i].config
+
+    @property
+    def decoders(self) -> list[list[FrameDecoder]]:
+        """Per field and team code, the decoder of corrupted frames."""
+        return self.radio_queue.decoders
+
+    @property
+    def accepted(self) -> np.ndarray:
+        """(K, 2) frames accepted per field and team code."""
+        return self.radio_queue.accepted
+
+    @property
+    def touches(self) -> np.ndarray:
+        """(K, n) bool: the robots that touched the ball in the last frame: a ball-robot
+        contact at some physics step (after ``mj_step1``), or a kick that hit the ball.
+        A view, overwritten by the next frame (cleared by :meth:`reset`)."""
+        return self._touched.view(bool)
+
+    @property
+    def touch_order(self) -> list[list[int]]:
+        """Per field, the robot rows of :attr:`touches` in order of first contact in the
+        frame, then the robots that kicked without a contact, in kick order."""
+        order = self._order
+        return [order[i, :c].tolist() for i, c in enumerate(self._n_touch.tolist())]
+
+    # ------------------------------------------------------------------ episodes
+
+    def reset(
+        self,
+        fields: Sequence[int],
+        robot_poses: np.ndarray,
+        ball_pos: np.ndarray,
+        ball_vel: np.ndarray | None = None,
+        robot_vels: np.ndarray | None = None,
+        rngs: Sequence[np.random.Generator] | None = None,
+    ) -> None:
+        """Start an episode on some fields (the others are untouched).
+
+        Args:
+            fields: the field indices (distinct).
+            robot_poses: (m, n, 3) world ``(x, y, yaw)`` per field and robot, blue first.
+            ball_pos: (m, 2) or (m, 3) ball centres.
+            ball_vel: (m, 2) or (m, 3) ball velocities; zeros when None.
+            robot_vels: (m, n, 3) world ``(vx, vy, omega)``; zeros when None.
+            rngs: one generator per field for its domain randomisation; required when the
+                config randomises.
+
+        Each reset field runs the config's warm-up frames (robots commanded to stand
+        still), as :meth:`SimCore.reset` does.
+        """
+        idx = np.asarray(fields, dtype=np.intp).reshape(-1)
+        m = idx.size
+        if m == 0:
+            return
+        if np.unique(idx).size != m or idx.min() < 0 or idx.max() >= self.n_fields:
+            raise ValueError(f"fields must be distinct indices in 0..{self.n_fields - 1}")
+        poses = np.asarray(robot_poses, dtype=np.float64).reshape(m, self.n_robots, 3)
+        ball_pos = np.asarray(ball_pos, dtype=np.float64).reshape(m, -1)
+        ball_vel = (
+            np.zeros((m, 3)) if ball_vel is None else np.asarray(ball_vel, dtype=np.float64)
+        ).reshape(m, -1)
+        randomized = self.config.randomization.active
+        if randomized and (rngs is None or len(rngs) != m):
+            raise ValueError("this config randomises: pass one generator per field in rngs")
+        for j, i in enumerate(idx.tolist()):
+            f = self.fields[i]
+            if randomized:
+                cfg = randomized_config(self.config, rngs[j])
+                if cfg is not f.built_for:
+                    f.build(cfg)
+                    self._attach(i)
+                f.config = cfg
+            f.reset(
+                poses[j], ball_pos[j], ball_vel[j], None if robot_vels is None else robot_vels[j]
+            )
+            self.qpos[i] = f.data.qpos
+            self.qvel[i] = f.data.qvel
+        if randomized:
+            self._randomize_pipeline(idx)
+        self.radio_queue.reset(idx)
+        self.vision.reset(idx)
+        self.tracker.reset(idx)
+        self.t[idx] = 0.0
+        self.kicked[idx] = False
+        sub = None if m == self.n_fields and np.array_equal(idx, self._all) else idx
+        self._observe(sub)
+        still = np.zeros((m, self.n_robots, CMD_FIELDS), dtype=np.int32)
+        still[..., 0] = 1
+        for _ in range(self.config.warmup_frames):
+            self._step_frame(sub, still)
+        self.frame[idx] = 0
+        self._touched[idx] = 0
+        self._n_touch[idx] = 0
+        self._started[idx] = True
+
+    def _randomize_pipeline(self, idx: np.ndarray) -> None:
+        """The selected fields' randomised vision and radio figures."""
+        vis = [self.fields[i].config.vision for i in idx.tolist()]
+        self.vision.set_field_params(
+            idx,
+            np.array([v.ball_sigma_m for v in vis]),
+            np.array([v.robot_sigma_m for v in vis]),
+            np.array([v.yaw_sigma_rad for v in vis]),
+            np.array([v.total_delay_s for v in vis]),
+        )
+        latency = [self.fields[i].config.radio.latency_ms for i in idx.tolist()]
+        self.radio_queue.set_latency(idx, latency)
+
+    def place(
+        self,
+        field: int,
+        ball: Sequence[float] | None = None,
+        ball_vel: Sequence[float] = (0.0, 0.0, 0.0),
+        robots: dict[int, Sequence[float]] | None = None,
+    ) -> None:
+        """Move things on one field between frames, as a referee's restart does: the ball to
+        ``ball`` (``(x, y)`` resting or ``(x, y, z)``) with ``ball_vel``, and robot rows to
+        world poses ``robots[row] = (x, y, yaw)`` at rest; then ``mj_forward`` and, when the
+        ball moved, the ball model's reset. The tracker sees the change in later frames."""
+        f = self.fields[int(field)]
+        f.place(ball, ball_vel, robots)
+        self.qpos[field] = f.data.qpos
+        self.qvel[field] = f.data.qvel
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, command_rows: np.ndarray) -> None:
+        """Advance every field one command frame.
+
+        Args:
+            command_rows: (K, n, 8) int32 firmware command rows, one per field and robot
+                (:func:`host.action.actions_to_command_rows`); ``valid`` must be 1.
+        """
+        rows = np.asarray(command_rows)
+        if rows.shape != self.commands.shape:
+            raise ValueError(
+                f"expected command rows of shape {self.commands.shape}, got {rows.shape}"
+            )
+        if not self._all_started:
+            if not self._started.all():
+                raise RuntimeError(
+                    f"fields {np.flatnonzero(~self._started).tolist()} were never reset"
+                )
+            self._all_started = True
+        if self._fast is not None:
+            self._fast(rows)
+        else:
+            self._step_frame(None, rows)
+        self.frame += 1
+
+    def _sel(self, arr: np.ndarray, fields: np.ndarray | None) -> np.ndarray:
+        return arr if fields is None else arr[fields]
+
+    def _step_frame(self, fields: np.ndarray | None, rows: np.ndarray) -> None:
+        self.radio_queue.send(fields, rows)
+        deliver, post = self.radio_queue.stage(fields)
+        idx = self._all if fields is None else fields
+        m = idx.size
+        n_kicks = self._n_kicks[:m]
+        if self._lib is not None:
+            self._frame_c(fields, idx, deliver, post, n_kicks)
+        else:
+            for r, i in enumerate(idx.tolist()):
+                f = self.fields[i]
+                n_kicks[r] = f.frame_python(int(deliver[r]), bool(post[r]))
+                self.qpos[i] = f.data.qpos
+                self.qvel[i] = f.data.qvel
+        t0 = self._sel(self.t, fields)
+        self._record_kicks(fields, idx, n_kicks, t0)
+        self.t[idx] = t0 + self.steps_per_frame * self.dt
+        self._observe(fields)
+
+    def _frame_c(self, fields, idx, deliver, post, n_kicks) -> None:
+        """Every selected field's frame in one ``sim_frame_batch`` call."""
+        m = idx.size
+        if fields is None:  # every field: the core's own arrays, no copies
+            ctx, qpos, qvel = self._ctx, self.qpos, self.qvel
+        else:
+            ctx = np.ascontiguousarray(self._ctx[idx])
+            qpos, qvel = np.empty((m, self.nq)), np.empty((m, self.nv))
+        self._lib.sim_frame_batch(
+            data_address(ctx),
+            m,
+            data_address(np.ascontiguousarray(deliver, dtype=np.int32)),
+            data_address(np.ascontiguousarray(post, dtype=np.uint8)),
+            data_address(n_kicks),
+            data_address(qpos),
+            data_address(qvel),
+        )
+        if fields is not None:
+            self.qpos[idx] = qpos
+            self.qvel[idx] = qvel
+
+    def _record_kicks(self, fields, idx, n_kicks, t0) -> None:
+        kicked = n_kicks > 0
+        if fields is None:
+            self.kicked[:] = kicked
+            self.kicks = []
+        else:
+            self.kicked[idx] = kicked
+        if kicked.any():
+            dt = self.dt
+            for r in np.flatnonzero(kicked).tolist():
+                i = int(idx[r])
+                t_start = float(t0[r])
+                self.kicks += [
+                    (i, robot, t_start + k * dt, speed, chip)
+                    for robot, k, speed, chip in self.fields[i].kick_events(int(n_kicks[r]))
+                ]
+
+    def _observe(self, fields: np.ndarray | None) -> None:
+        qpos = self._sel(self.qpos, fields)
+        t = self._sel(self.t, fields)
+        b = self._ball_q
+        self.vision.observe(
+            t, qpos[:, b : b + 3], qpos[:, :b].reshape(-1, self.n_robots, 3), fields
+        )
+        for frame in self.vision.poll(t, fields):
+            self.tracker.update(
+                frame.t_capture,
+                frame.present,
+                frame.ball_xy,
+                frame.ball_seen,
+                frame.robot_xy,
+                frame.robot_yaw,
+                frame.robot_seen,
+                fields,
+            )
+
+    # ------------------------------------------------------------------ state
+
+    def world_state(self) -> BatchWorldArrays:
+        """The host's view of every field: the tracker's estimate at each field's time."""
+        return self.tracker.world_arrays(self.t)
+
+    def true_state(self) -> BatchWorldArrays:
+        """Every field's ground truth (for rewards and metrics; never for observations)."""
+        k, n = self.n_fields, self.n_robots
+        robots = np.empty((k, n, 6))
+        b, bv = self._ball_q, self._ball_v
+        robots[..., :3] = self.qpos[:, :b].reshape(k, n, 3)
+        robots[..., 3:] = self.qvel[:, :bv].reshape(k, n, 3)
+        robots[..., 2] = np.mod(robots[..., 2] + math.pi, _TWO_PI) - math.pi
+        ball = np.concatenate((self.qpos[:, b : b + 3], self.qvel[:, bv : bv + 3]), axis=1)
+        return BatchWorldArrays(
+            t=self.t.copy(),
+            ball=ball,
+            ball_visible=np.ones(k, dtype=bool),
+            robot_ids=self.robot_ids,
+            robot_team=self.robot_team,
+            robots=robots,
+            robot_visible=np.ones((k, n), dtype=bool),
+        )
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings of every field since their last reset, summed."""
+        total: dict[str, int] = {}
+        for f in self.fields:
+            for key, value in f.warnings().items():
+                total[key] = total.get(key, 0) + value
+        return total
+
+    def _init_fast(self) -> None:
+        self._all_started = False
+        self._fast = None

@@ -216,6 +216,30 @@ static void ball_dribble(const sim_params *p, sim_ball *st, const mjtNum *qp, co
     st->held[st->n_held++] = k; /* k < n_robots <= SIM_MAX_ROBOTS: there is room */
 }
 
+/* Robot r touched the ball: recorded once per frame, in order of first touch. */
+static void touch(const sim_context *c, int32_t r) {
+    if (c->touched[r]) return;
+    c->touched[r] = 1;
+    c->touch_order[(*c->n_touch)++] = r;
+}
+
+/* FieldPhysics._scan_contacts: this step's ball-robot contacts. */
+static void scan_contacts(const sim_context *c, const mjData *d) {
+    const int32_t bg = c->ball_geom;
+    for (int i = 0; i < d->ncon; ++i) {
+        const int g1 = d->contact[i].geom[0], g2 = d->contact[i].geom[1];
+        int32_t r;
+        if (g1 == bg) {
+            r = c->geom_robot[g2];
+        } else if (g2 == bg) {
+            r = c->geom_robot[g1];
+        } else {
+            continue;
+        }
+        if (r >= 0) touch(c, r);
+    }
+}
+
 int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     const mjModel *m = c->m;
     mjData *d = c->d;
@@ -226,9 +250,12 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     uint8_t *sensor = c->ball_sensor;
     const int32_t n = p->n_robots;
     int32_t n_kicks = 0;
+    for (int32_t i = 0; i < n; ++i) c->touched[i] = 0;
+    *c->n_touch = 0;
     for (int32_t k = 0; k < p->steps; ++k) {
         if (k == deliver_step) fw_receive(fp, fb);
         mj_step1(m, d);
+        scan_contacts(c, d);
         mjtNum *qp = d->qpos, *qv = d->qvel, *xf = d->xfrc_applied;
         int armed = 0;
         for (int32_t i = 0; i < n; ++i) armed |= fb->armed[i];
@@ -257,6 +284,7 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
         }
         mj_step2(m, d);
     }
+    for (int32_t j = 0; j < n_kicks; ++j) touch(c, c->kicks[j].robot); /* kicks are touches */
     return n_kicks;
 }
 

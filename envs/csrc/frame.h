@@ -84,7 +84,11 @@ typedef struct {
     uint8_t *ball_sensor;           /* the same array as fw_b->ball_sensor, writable */
     sim_kick *kicks;                /* room for max_kicks events */
     int32_t max_kicks;
-    int32_t pad_;
+    int32_t ball_geom;              /* the ball's collision geom id */
+    const int32_t *geom_robot;      /* (ngeom,) robot index of each geom, -1: none */
+    uint8_t *touched;               /* (n_robots,) the robot touched the ball this frame */
+    int32_t *touch_order;           /* (n_robots,) robots in order of first touch */
+    int32_t *n_touch;               /* (1,) entries of touch_order */
 } sim_context;
 
 size_t sim_params_size(void);
@@ -97,16 +101,18 @@ int sim_header_version(void);
 
 /*
  * One frame of c->p->steps physics steps. For each step k: fw_receive if k == deliver_step
- * (the command buffer was filled before the call; -1: no delivery), mj_step1, the ball
- * sensor of every robot (while some kicker is armed), fw_step, the kicks that hit the ball,
- * the ball model's pre-step, the dribblers, mj_step2.
+ * (the command buffer was filled before the call; -1: no delivery), mj_step1, the
+ * ball-robot contacts of d->contact recorded as touches, the ball sensor of every robot
+ * (while some kicker is armed), fw_step, the kicks that hit the ball, the ball model's
+ * pre-step, the dribblers, mj_step2. After the steps, the robots that kicked the ball
+ * without a contact are appended to the touches (in kick order).
  *
  * Returns the number of kick events written to c->kicks (at most c->max_kicks).
  */
 int32_t sim_frame(const sim_context *c, int32_t deliver_step);
 
 /*
- * Frames of n fields in one call (envs.batch.BatchCore): for each field i,
+ * Frames of n fields in one call (envs.core.Core): for each field i,
  * n_kicks[i] = sim_frame(ctx[i], deliver[i]), then fw_receive on its firmware where
  * post_receive[i] (the frame's commands arrived after its last step started, or none did:
  * the command buffer holds what arrived, or no valid command), then its qpos and qvel are

@@ -1,7 +1,7 @@
-"""BatchCore's host-side pipeline in C (envs/csrc/pipeline.c) against the NumPy reference.
+"""The core's host-side pipeline in C (envs/csrc/pipeline.c) against the NumPy reference.
 
-The radio queue (``_send`` / ``_stage``) and the vision (BatchVision's C backend) of
-``BatchCore(backend="c")`` must give the run of ``BatchCore(backend="numpy")`` bit for bit:
+The radio queue (``RadioQueue.send`` / ``stage``) and the vision (BatchVision's C backend)
+of ``Core(backend="c")`` must give the run of ``Core(backend="python")`` bit for bit:
 the same commands staged each frame, the same delivery steps, counters, decoders, frames in
 flight and trajectories, with loss, bit errors (the corrupted frames take the Python
 decode) and latencies long enough for frames to arrive in later frames and overtake each
@@ -37,16 +37,19 @@ def _same(a: object, b: object) -> bool:
 
 
 class _Recorder:
-    """Wraps a core's ``_stage``: what it staged, and how the frames in flight looked."""
+    """Wraps a core's ``radio_queue.stage``: what it staged, and how the frames in flight
+    looked (the core's fused one-call step is turned off so that the stage is seen)."""
 
     def __init__(self, core: BatchCore) -> None:
-        self.core = core
-        self.stage = core._stage
+        self.core = core.radio_queue
+        self.commands = core.commands
+        self.stage = core.radio_queue.stage
         self.log: list[tuple[np.ndarray, ...]] = []
         self.multi = 0  # (field, team) frames with several arrivals at once
         self.overtaken = 0  # arrivals staged before an earlier send still in flight
         self.rare = 0  # (field, team) frames with a corrupted arrival among them
-        core._stage = self
+        core.radio_queue.stage = self
+        core._fast = None
 
     def __call__(self, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         core = self.core
@@ -61,7 +64,7 @@ class _Recorder:
             first_left = np.where(still, order, np.iinfo(np.int64).max).min(axis=1)
             last_gone = np.where(gone, order, -1).max(axis=1)
             self.overtaken += int((last_gone > first_left).sum())
-        self.log.append((deliver.copy(), post.copy(), core.commands.copy()))
+        self.log.append((deliver.copy(), post.copy(), self.commands.copy()))
         return deliver, post
 
 
@@ -100,15 +103,18 @@ def _compare(a: BatchCore, b: BatchCore, ra: _Recorder, rb: _Recorder) -> None:
     for frame, (x, y) in enumerate(zip(ra.log, rb.log, strict=True)):
         for u, v in zip(x, y, strict=True):
             assert _same(u, v), frame
-    for name in ("qpos", "qvel", "t", "frame", "accepted", "_sequence", "commands"):
+    for name in ("qpos", "qvel", "t", "frame", "accepted", "commands"):
         assert _same(getattr(a, name), getattr(b, name)), name
-    assert a._sends == b._sends
+    assert _same(a.touches, b.touches) and a.touch_order == b.touch_order
+    qa, qb = a.radio_queue, b.radio_queue
+    assert _same(qa._sequence, qb._sequence)
+    assert qa._sends == qb._sends
     for name in ("sent", "lost", "bits_flipped"):
         assert _same(getattr(a.radio, name), getattr(b.radio, name)), name
     for team in (0, 1):
         for name in ("_arrival", "_order", "_payload", "_bad"):
-            assert _same(getattr(a, name)[team], getattr(b, name)[team]), (name, team)
-        assert a._bad_bytes[team] == b._bad_bytes[team]
+            assert _same(getattr(qa, name)[team], getattr(qb, name)[team]), (name, team)
+        assert qa._bad_bytes[team] == qb._bad_bytes[team]
     for da, db in zip(a.decoders, b.decoders, strict=True):
         assert [vars(d) for d in da] == [vars(d) for d in db]
     assert a.kicks == b.kicks
@@ -127,7 +133,8 @@ def test_c_pipeline_equals_numpy(radio: str, n_blue: int, n_yellow: int) -> None
     k, frames = 5, 150
     (a, ra), (b, rb) = _run("numpy", cfg, k, frames), _run("c", cfg, k, frames)
     assert a.vision.backend == "numpy" and b.vision.backend == "c"
-    assert a._queue is None and b._queue is not None
+    assert a.radio_queue._queue is None and b.radio_queue._queue is not None
+    assert a.backend == "python" and b.backend == "c"
     _compare(a, b, ra, rb)
     assert (ra.multi, ra.overtaken, ra.rare) == (rb.multi, rb.overtaken, rb.rare)
     if radio != "noisy":
@@ -136,7 +143,8 @@ def test_c_pipeline_equals_numpy(radio: str, n_blue: int, n_yellow: int) -> None
         assert ra.rare > 0  # corrupted frames took the Python decode
         assert sum(d.corrected + d.rejected for ds in b.decoders for d in ds) > 0
     if radio == "long":
-        assert max(b._arrival[t].shape[1] for t in b._teams) > 4  # the rings grew
+        q = b.radio_queue
+        assert max(q._arrival[t].shape[1] for t in q._teams) > 4  # the rings grew
 
 
 def test_c_pipeline_equals_numpy_with_randomisation() -> None:
@@ -157,7 +165,7 @@ def test_backend_argument() -> None:
     with pytest.raises(ValueError, match="backend"):
         BatchCore(cfg, 1, np.random.default_rng(0), backend="cuda")
     core = BatchCore(cfg, 1, np.random.default_rng(0))
-    assert core.vision.backend == "c" and core._queue is not None
+    assert core.vision.backend == "c" and core.radio_queue._queue is not None
 
 
 def test_core_keeps_no_vision_output() -> None:
@@ -193,15 +201,16 @@ def test_c_stage_equals_numpy_on_crafted_queues(fields: np.ndarray | None) -> No
     for trial in range(30):
         t = rng.choice([0.0, 0.5, 1.0 / 3.0], k)
         arrival, order, payload = [], [], []
-        for rows in cores[0]._team_rows:
+        for rows in cores[0].radio_queue._team_rows:
             offsets = rng.choice([-0.02, 0.0, 0.004, 0.004, 0.0125, 0.05, np.inf], (k, q))
             offsets[trial % k] = np.inf  # a field with nothing in flight
             arrival.append(t[:, None] + offsets)
             order.append(rng.permutation(k * q).reshape(k, q).astype(np.int64) + 1)
             payload.append(rng.integers(-5, 5, (k, q, rows.size, 8), dtype=np.int32))
         out = []
-        for core in cores:
-            core.t = t.copy()
+        for c in cores:
+            core = c.radio_queue
+            core.t[:] = t
             for team in (0, 1):
                 core._arrival[team] = arrival[team].copy()
                 core._order[team] = order[team].copy()
@@ -209,7 +218,7 @@ def test_c_stage_equals_numpy_on_crafted_queues(fields: np.ndarray | None) -> No
                 core._bad[team] = np.zeros((k, q), dtype=bool)
             if core._queue is not None:
                 core._bind_queue()
-            deliver, post = core._stage(fields)
+            deliver, post = core.stage(fields)
             out.append((deliver.copy(), post.copy(), core.commands.copy(), core.accepted.copy()))
             out[-1] += tuple(a.copy() for a in core._arrival)
         for u, v in zip(*out, strict=True):
