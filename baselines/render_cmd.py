@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 
 # Env ids come from the one table, :data:`envs.ENV_IDS`; besides those, ``core-NvM``
-# (``core-3v3``) renders a bare :class:`~envs.core.SimCore` with N blue and M yellow robots at
-# their kick-off poses.
+# (``core-3v3``) renders a bare one-field :class:`~envs.core.Core` with N blue and M
+# yellow robots at their kick-off poses.
 
 _CORE_ID = re.compile(r"^core-([0-6])v([0-6])$")
 SPECIAL_POLICIES = ("random", "zero")
@@ -164,15 +164,16 @@ class _ParallelDriver(_Driver):
 class _CoreDriver(_Driver):
     def __init__(self, n_blue: int, n_yellow: int, policy: str, seed: int) -> None:
         from envs.common import resolve_prior
-        from envs.core import SimConfig, SimCore
+        from envs.core import Core, SimConfig
         from envs.world import home_poses
 
         self.policy = policy
         self._prior = None if policy in SPECIAL_POLICIES else resolve_prior(policy)
-        self._core = core = SimCore(SimConfig(n_blue=n_blue, n_yellow=n_yellow))
         self._rng = np.random.default_rng(seed)
-        poses = home_poses(n_blue, n_yellow, core.world.field_config)
-        core.reset(self._rng, poses, (0.0, 0.0))
+        cfg = SimConfig(n_blue=n_blue, n_yellow=n_yellow)
+        self._core = core = Core(cfg, n_fields=1, rng=np.random.default_rng(seed))
+        poses = home_poses(n_blue, n_yellow, cfg.field)
+        core.reset([0], poses[None], np.zeros((1, 2)))
         self._held: list[Any] = []
 
     @property
@@ -181,10 +182,11 @@ class _CoreDriver(_Driver):
 
     def _env_step(self) -> None:
         from firmware_model.packet import RobotCommand
+        from host.action import command_to_row
 
         core = self._core
         if self._prior is not None:
-            world = core.world_state()
+            world = core.world_state().field(0)
             rows = {(int(t), int(i)): k for k, (t, i) in enumerate(
                 zip(world.robot_team, world.robot_ids, strict=True))}  # fmt: skip
             commands = [
@@ -196,7 +198,7 @@ class _CoreDriver(_Driver):
         elif self.policy == "zero":
             commands = [RobotCommand(robot_id=int(i)) for i in core.robot_ids]
         else:
-            if core.frame % _RANDOM_HOLD_FRAMES == 0 or not self._held:
+            if int(core.frame[0]) % _RANDOM_HOLD_FRAMES == 0 or not self._held:
                 vmax = core.config.robot.limits.max_speed_m_s
                 v = self._rng.uniform(-0.5 * vmax, 0.5 * vmax, size=(core.n_robots, 2))
                 w = self._rng.uniform(-3.0, 3.0, size=core.n_robots)
@@ -205,12 +207,12 @@ class _CoreDriver(_Driver):
                     for i, (a, b), c in zip(core.robot_ids, v, w, strict=True)
                 ]
             commands = self._held
-        core.step(commands)
+        core.step(np.array([[command_to_row(c) for c in commands]], dtype=np.int32))
 
 
 def _check_core(env: Any) -> None:
     if not hasattr(env, "core"):
-        raise EnvIdError(f"{type(env).__name__} has no `.core` (SimCore) to render")
+        raise EnvIdError(f"{type(env).__name__} has no `.core` to render")
 
 
 def make_driver(env_id: str, policy: str, seed: int) -> _Driver:

@@ -1,6 +1,7 @@
 """Renderers for the simulator: a fast top-down drawing, a MuJoCo camera and video files.
 
-:func:`render_topdown` draws a :class:`~envs.core.SimCore` from above with numpy alone (no
+:func:`render_topdown` draws one field of a :class:`~envs.core.Core` (or a legacy
+:class:`~envs.core.SimCore`) from above with numpy alone (no
 matplotlib, no OpenGL): the field with its lines, goals and boundary walls, the robots as
 team-coloured discs with their flat front, a heading mark and their id, the ball (a larger
 dot while it is in the air) and, optionally, the host tracker's estimate as hollow rings so
@@ -35,10 +36,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from envs.field_config import FieldConfig
 from envs.world import TEAM_RGBA
-from host.world import BLUE, WorldArrays
+from host.world import BLUE, BatchWorldArrays, WorldArrays
 
 if TYPE_CHECKING:
-    from envs.core import SimCore
+    from envs.core import Core, SimCore
+    from envs.world import World
 
 __all__ = [
     "COLORS",
@@ -172,8 +174,26 @@ def _projection(field: FieldConfig, width: int, height: int | None) -> FieldProj
     return FieldProjection(width, height, scale, -0.5 * width / scale, 0.5 * height / scale)
 
 
+def _field_of(core: Core | SimCore, field: int) -> tuple[World, mujoco.MjData]:
+    """The world and ``MjData`` of one field of ``core`` (a legacy SimCore's own)."""
+    fields = getattr(core, "fields", None)
+    if fields is None:
+        if field != 0:
+            raise ValueError(f"a one-field core has no field {field}")
+        return core.world, core.data
+    if not 0 <= int(field) < len(fields):
+        raise ValueError(f"field must be in 0..{len(fields) - 1}, got {field}")
+    f = fields[int(field)]
+    return f.world, f.data
+
+
+def _estimate_of(core: Core | SimCore, field: int) -> WorldArrays:
+    est = core.world_state()
+    return est.field(int(field)) if isinstance(est, BatchWorldArrays) else est
+
+
 def topdown_projection(
-    core: SimCore, width: int = 640, height: int | None = None
+    core: Core | SimCore, width: int = 640, height: int | None = None, *, field: int = 0
 ) -> FieldProjection:
     """The projection :func:`render_topdown` uses for ``core`` at this size.
 
@@ -181,8 +201,9 @@ def topdown_projection(
         core: the simulation core (its world's field).
         width: image width in pixels.
         height: image height; ``None`` fits the field's aspect ratio (rounded to even).
+        field: which field of the core.
     """
-    return _projection(core.world.field_config, width, height)
+    return _projection(_field_of(core, field)[0].field_config, width, height)
 
 
 def _band(values: NDArray, lo: float, hi: float, min_half: float) -> NDArray[np.bool_]:
@@ -309,8 +330,7 @@ def _layout(
     )
 
 
-def _core_layout(core: SimCore, width: int, height: int | None) -> _Layout:
-    world = core.world
+def _core_layout(world: World, width: int, height: int | None) -> _Layout:
     g = world.robot_config.geometry
     # keyed by the figures the drawing depends on, not the World object: a core that
     # rebuilds its world for domain randomisation keeps hitting the same cache entry
@@ -447,13 +467,15 @@ def _draw_estimate(img: NDArray[np.uint8], lay: _Layout, world: WorldArrays) -> 
 
 
 def render_topdown(
-    core: SimCore,
+    core: Core | SimCore,
     width: int = 640,
     height: int | None = None,
     ground_truth: bool = True,
     world: WorldArrays | None = None,
+    *,
+    field: int = 0,
 ) -> NDArray[np.uint8]:
-    """Draw ``core`` from above.
+    """Draw one field of ``core`` from above.
 
     Robots are filled discs cut by their flat front, in team colour, with a dark heading
     mark from near the centre to the front and the robot id (white digits) above right;
@@ -468,22 +490,25 @@ def render_topdown(
         height: image height; ``None`` fits the field's aspect ratio (rounded to even).
             A height of another aspect letterboxes the field.
         ground_truth: draw the simulator's true state (``True``) or the host tracker's
-            estimate (``core.world_state()``, robots and ball it does not see left out).
-        world: an estimate to overlay as rings, typically ``core.world_state()`` or the
-            observation builder's input.
+            estimate (the field's row of ``core.world_state()``, robots and ball it does
+            not see left out).
+        world: an estimate to overlay as rings, typically the field's row of
+            ``core.world_state()`` or the observation builder's input.
+        field: which field of the core.
 
     Returns:
         ``(height, width, 3)`` uint8 RGB image, a new array.
     """
-    lay = _core_layout(core, width, height)
+    w, data = _field_of(core, field)
+    lay = _core_layout(w, width, height)
     img = lay.static.copy()
-    ball_radius = float(core.world.ball_config.radius_m)
+    ball_radius = float(w.ball_config.radius_m)
     if ground_truth:
-        poses = core.world.robot_qpos(core.data)
+        poses = w.robot_qpos(data)
         teams, ids = core.robot_team, core.robot_ids
-        ball: NDArray | None = core.world.ball_qpos(core.data)[:3]
+        ball: NDArray | None = w.ball_qpos(data)[:3]
     else:
-        est = core.world_state()
+        est = _estimate_of(core, field)
         seen = np.asarray(est.robot_visible, dtype=bool)
         poses = np.asarray(est.robots, dtype=np.float64)[seen, :3]
         teams, ids = np.asarray(est.robot_team)[seen], np.asarray(est.robot_ids)[seen]
@@ -492,6 +517,8 @@ def render_topdown(
         _draw_robots(img, lay, np.asarray(poses, dtype=np.float64), teams, ids)
     if ball is not None:
         _draw_ball(img, lay, ball, ball_radius)
+    if isinstance(world, BatchWorldArrays):
+        world = world.field(int(field))
     if world is not None:
         _draw_estimate(img, lay, world)
     return img
@@ -507,7 +534,7 @@ the -y side, x to the right)."""
 
 
 class CameraRenderer:
-    """A MuJoCo camera view of a core's scene through :class:`mujoco.Renderer`.
+    """A MuJoCo camera view of one field of a core through :class:`mujoco.Renderer`.
 
     ``camera`` is a camera named in the model, a camera id, or one of the free cameras
     configured here when the world has none: ``"overview"`` (from the -y touch line's side,
@@ -522,6 +549,7 @@ class CameraRenderer:
         core: the simulation core.
         width, height: image size in pixels.
         camera: which camera, see above.
+        field: which field of the core.
 
     Raises:
         RuntimeError: no OpenGL context could be created (set ``MUJOCO_GL=egl``).
@@ -529,9 +557,16 @@ class CameraRenderer:
     """
 
     def __init__(
-        self, core: SimCore, width: int = 640, height: int = 480, camera: str | int = "overview"
+        self,
+        core: Core | SimCore,
+        width: int = 640,
+        height: int = 480,
+        camera: str | int = "overview",
+        field: int = 0,
     ) -> None:
         self.core = core
+        self.field = int(field)
+        _field_of(core, self.field)  # a bad field raises here
         self.width, self.height = int(width), int(height)
         if self.width < 1 or self.height < 1:
             raise ValueError(f"image size must be positive, got {width} x {height}")
@@ -542,7 +577,7 @@ class CameraRenderer:
         self._open()
 
     def _open(self) -> None:
-        model = self.core.world.model
+        model = _field_of(self.core, self.field)[0].model
         cam = self._camera(model)
         vis = model.vis.global_
         vis.offwidth = max(int(vis.offwidth), self.width)
@@ -571,7 +606,7 @@ class CameraRenderer:
                 f"unknown camera {self.camera!r}; the free cameras are {sorted(_FREE_CAMERAS)}"
                 f", the model's named cameras {named}"
             )
-        ex, ey = _extent(self.core.world.field_config)
+        ex, ey = _extent(_field_of(self.core, self.field)[0].field_config)
         elevation = _FREE_CAMERAS[self.camera]
         tan_half = math.tan(math.radians(0.5 * float(model.vis.global_.fovy)))
         aspect = self.width / self.height
@@ -590,16 +625,17 @@ class CameraRenderer:
     def render(self) -> NDArray[np.uint8]:
         """The current view as a ``(height, width, 3)`` uint8 RGB image (a new array).
 
-        The scene comes from ``core.data``'s kinematics (``xpos``, ``xquat``), as left by
-        :meth:`~envs.core.SimCore.step` or ``mujoco.mj_forward``; ``data`` is not changed.
+        The scene comes from the field's ``MjData`` kinematics (``xpos``, ``xquat``), as
+        left by the core's ``step`` or ``mujoco.mj_forward``; the data is not changed.
         """
         if self._closed:
             raise RuntimeError("CameraRenderer.render() called after close()")
-        if self.core.world.model is not self._model:  # the core rebuilt its world
+        world, data = _field_of(self.core, self.field)
+        if world.model is not self._model:  # the core rebuilt its world
             self._release()
             self._open()
         assert self._renderer is not None
-        self._renderer.update_scene(self.core.data, camera=self._cam)
+        self._renderer.update_scene(data, camera=self._cam)
         return self._renderer.render()
 
     def _release(self) -> None:

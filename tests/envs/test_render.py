@@ -337,12 +337,13 @@ def test_cli_go_to_ball_drives_robots_to_the_ball():
     from baselines.render_cmd import make_driver
 
     driver = make_driver("core-1v1", "go_to_ball", seed=0)
-    core = driver.core
-    ball = core.true_state().ball[:2]
-    start = np.linalg.norm(core.true_state().robots[:, :2] - ball, axis=1)
+    core = driver.core  # a one-field Core
+    assert core.n_fields == 1
+    ball = core.true_state().ball[0, :2]
+    start = np.linalg.norm(core.true_state().robots[0, :, :2] - ball, axis=1)
     for _ in range(120):
         driver.step()
-    end = np.linalg.norm(core.true_state().robots[:, :2] - ball, axis=1)
+    end = np.linalg.norm(core.true_state().robots[0, :, :2] - ball, axis=1)
     assert np.all(end < 0.5 * start)
 
 
@@ -367,3 +368,33 @@ def test_cli_render_registered_env(env_id, policy, tmp_path, capsys):
     assert "7 frames" in capsys.readouterr().out
     with iio.get_reader(out, format="FFMPEG") as reader:
         assert sum(1 for _ in reader.iter_data()) == 7
+
+
+# ---------------------------------------------------------------------------- Core fields
+
+
+def test_core_field_drawn_as_the_scalar_core():
+    """Field 1 of a two-field Core draws as a SimCore in the same (noiseless) episode, with
+    its own estimate overlaid (the batched world_state is cut to the field)."""
+    from envs.core import Core
+    from envs.vision import VisionConfig
+    from firmware_model.config import radio_preset
+
+    cfg = SimConfig(
+        n_blue=2, n_yellow=2, vision=VisionConfig.noiseless(), radio=radio_preset("ideal")
+    )
+    batch = Core(cfg, n_fields=2, rng=np.random.default_rng(0))
+    other = POSES.copy()
+    other[:, 0] *= -1.0
+    batch.reset([0, 1], np.stack([other, POSES]), np.array([[0.0, 0.0], BALL]))
+    single = SimCore(cfg)
+    single.reset(np.random.default_rng(0), POSES, BALL)
+    img = render_topdown(batch, field=1, world=batch.world_state())
+    ref = render_topdown(single, world=single.world_state())
+    np.testing.assert_array_equal(img, ref)
+    assert not np.array_equal(render_topdown(batch, field=0), img)
+    est = render_topdown(batch, ground_truth=False, field=1)
+    np.testing.assert_array_equal(est, render_topdown(single, ground_truth=False))
+    with pytest.raises(ValueError, match="field"):
+        render_topdown(batch, field=2)
+    assert topdown_projection(batch, 640, field=1) == topdown_projection(single, 640)
