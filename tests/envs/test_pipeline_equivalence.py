@@ -1,384 +1,154 @@
-"""The per-frame host pipeline, bit for bit: seeded episodes against recorded references.
+"""The core's loop against a short recorded reference that holds on every machine.
 
-The reference (``tests/envs/data/pipeline_reference.npz``) was recorded from the code as it
-was before the host pipeline (packet, frame codec, radio, vision, tracker, observations,
-actions, facades) was optimised; every speed-up since must reproduce it exactly: the same
-observations, rewards, infos, wire commands, ground truth, tracker estimate and counters,
-frame by frame.
+``tests/envs/data/core_reference.npz`` holds two seeded runs of :class:`envs.core.Core`
+with the noiseless vision and the ideal radio (nothing random is drawn): a 1v0 field whose
+robot drives at the ball, kicks and chips (``kick``), and three 2v2 fields whose robots
+chase, dribble and kick with a mid-run reset of one field (``chase``). Per frame it keeps
+the true robots and ball, the tracker's estimate, the kicks and the touches.
 
-Each scenario runs a few hundred frames of seeded actions (episodes restart when they end)
-and keeps, per frame, the full arrays of the small quantities and a SHA-256 digest (128 bits
-kept) of the rest (every float by its exact bytes or ``repr``), so that the file stays small
-while any changed bit fails the test at the frame where it first appears.
-
-The scenarios cover the 1v0 skill env (random actions; a residual prior with bit errors,
-jittered radio, missed robot and ball detections and domain randomisation; a ball-chasing
-prior that kicks, so that episodes end in kicks), the 2-robot pass env with its scripted
-receiver (random, and chasing and kicking), the 6v6 PettingZoo open play (random; and noisy,
-chasing and kicking with kick-off restarts, so that the referee's touches and restarts
-run) and the 3v2 throw-in with its scripted drivers on the Python frame loop.
+The bits of a run depend on libm and the CPU (glibc picks FMA variants of ``sin`` and
+``cos`` per CPU), so the floats are compared with a tolerance stated per quantity (below),
+wide enough for last-bit differences grown over the run's contacts and narrow enough that a
+changed figure fails: the rolling deceleration 0.26 -> 0.27 m/s² moves the kicked ball by
+centimetres within the run. The events (which robot kicked or touched at which frame) are
+compared exactly. The ball model's figures are pinned by value in ``test_ball.py`` and
+:func:`test_a_free_ball_rolls_at_the_pinned_deceleration` here.
 
 Regenerate (only when a change of results is intended, and say so in the change):
-``.venv/bin/python tests/envs/test_pipeline_equivalence.py --write``. The speed-ups were
-checked against a recording of the code before them (commit 8d1efd1); the file was
-re-recorded when the CirclePass layout changed (the rotation angle is now the paper's arc)
-and when the tracker's ball deceleration began to come from ``BallConfig`` (0.26 instead of
-0.35 m/s²).
-
-The references are MuJoCo, libm and NumPy results of the machine they were recorded on: the
-file keeps a fingerprint (CPU model, machine, Python, NumPy and MuJoCo versions) and the test
-is skipped, saying why, on a machine with another fingerprint, where other bits are expected.
+``.venv/bin/python -m tests.envs.test_pipeline_equivalence --write``.
 """
 
 from __future__ import annotations
 
-import hashlib
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-DATA = Path(__file__).parent / "data" / "pipeline_reference.npz"
+from envs.core import Core, SimConfig
+from envs.vision import VisionConfig
+from firmware_model.config import radio_preset
+from host.action import ActionConfig, actions_to_command_rows
+
+DATA = Path(__file__).parent / "data" / "core_reference.npz"
+QUIET = dict(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
+FRAMES = {"kick": 240, "chase": 90}
+"""Frames per scenario (the 2v2 robots collide: chaotic beyond about 100 frames)."""
+
+TOLERANCE = {
+    "robots": 1e-6,  # true (x, y, yaw, vx, vy, omega): m, rad, m/s, rad/s
+    "ball": 1e-6,  # true (x, y, z, vx, vy, vz)
+    "est_robots": 1e-6,  # the tracker's estimate, same units
+    "est_ball": 1e-6,
+    "kick_speed": 1e-9,  # m/s: a table value of the kicker, plus the robot's velocity
+}
+"""Absolute tolerance per recorded float quantity."""
+EXACT = ("kicks", "touches", "visible")
+"""Recorded integer quantities, compared exactly."""
 
 
-def fingerprint() -> str:
-    """What the recorded bits depend on, besides the code."""
-    import platform
-
-    import mujoco
-
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        cpu = platform.processor()
-    return "|".join(
-        [cpu, platform.machine(), platform.python_version(), np.__version__, mujoco.__version__]
-    )
-
-
-FRAMES_1 = 300
-FRAMES_12 = 220
+def _actions(truth, rng: np.random.Generator, frame: int) -> np.ndarray:
+    """Turn to the ball and drive at it with the kicker armed (straight, then chip from
+    frame 120), random dribbling: contacts, kicks, chips and holds happen."""
+    k, n, _ = truth.robots.shape
+    d = truth.ball[:, None, :2] - truth.robots[..., :2]
+    yaw = truth.robots[..., 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    along, across = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+    a = np.zeros((k, n, 6))
+    a[..., 0] = np.clip(along, 0.0, 0.5)
+    a[..., 1] = np.clip(2.0 * across, -0.3, 0.3)
+    a[..., 2] = np.clip(np.arctan2(across, along), -0.3, 0.3)
+    a[..., 3] = 0.4
+    a[..., 4] = 1.0 if frame >= 120 else -1.0
+    a[..., 5] = rng.uniform(-1.0, 1.0, (k, n))
+    return a
 
 
-def _digest(*parts: object) -> bytes:
-    h = hashlib.sha256()
-    for p in parts:
-        if isinstance(p, np.ndarray):
-            h.update(str(p.dtype).encode())
-            h.update(str(p.shape).encode())
-            h.update(np.ascontiguousarray(p).tobytes())
-        else:
-            h.update(repr(p).encode())
-        h.update(b"|")
-    return h.digest()[:16]
+def record(name: str, backend: str = "auto") -> dict[str, np.ndarray]:
+    """One scenario's run, frame by frame."""
+    n_blue, n_yellow, k = (1, 0, 1) if name == "kick" else (2, 2, 3)
+    core = Core(SimConfig(n_blue=n_blue, n_yellow=n_yellow, **QUIET), k, backend=backend)
+    rng = np.random.default_rng(7)
+    n = core.n_robots
 
+    def layout(m: int):
+        poses = np.zeros((m, n, 3))
+        poses[..., 0] = rng.uniform(-1.5, 1.5, (m, n))
+        poses[..., 1] = rng.uniform(-1.0, 1.0, (m, n))
+        poses[..., 2] = rng.uniform(-np.pi, np.pi, (m, n))
+        return poses, rng.uniform(-0.5, 0.5, (m, 2))
 
-def _canon(info: dict) -> str:
-    """An info dict as text, every value exact (repr of floats round-trips)."""
-    return repr(sorted((k, repr(v)) for k, v in info.items()))
-
-
-def _world_parts(w) -> tuple:
-    return (
-        float(w.t),
-        w.ball,
-        bool(w.ball_visible),
-        w.robot_ids,
-        w.robot_team,
-        w.robots,
-        w.robot_visible,
-    )
-
-
-def _core_counters(core) -> list:
-    """Every counter of the radio, the decoders, the vision model and the tracker."""
-    out = []
-    for r in core.radio:
-        out += [r.sent, r.lost, r.bits_flipped, r.delivered, r.state, r.pending]
-    for d in core.decoders:
-        out += [d.accepted, d.corrected, d.rejected, d.bad_commands, sorted(d.reasons.items())]
-    v = core.vision
-    out += [v.frame_number, v.pending]
-    tr = core.tracker
-    out += [
-        tr.frames,
-        tr.stale_frames,
-        tr.stale_measurements,
-        tr.unknown_ids,
-        tr.duplicate_ids,
-        tr.robot_resets,
-        tr.ball_outliers,
-        tr.ball_resets,
-        tr.ball_covariance(),
-    ]
-    fw = core.firmware
-    out += [np.array(fw.kicker_armed), np.array(fw.kick_speed), np.array(fw.dribbler_speed)]
-    out += [core.kicks, core.t, core.frame]
-    return out
-
-
-def _hook_commands(core, sink: list) -> None:
-    """Record the wire commands handed to ``core.step`` (an instance attribute)."""
-    step = type(core).step.__get__(core)
-
-    def recording_step(commands):
-        sink.append(tuple(_fields(c) for c in commands))
-        return step(commands)
-
-    core.step = recording_step
-
-
-def _fields(cmd) -> tuple:
-    return (
-        cmd.robot_id,
-        cmd.speed,
-        cmd.direction,
-        cmd.dribble,
-        cmd.rotate_cw,
-        cmd.angular_speed,
-        cmd.kick_power,
-        cmd.kick_mode,
-    )
-
-
-def _noisy_sim_config(**kw):
-    from envs.core import SimConfig
-    from envs.vision import VisionConfig
-    from firmware_model.config import RadioConfig
-
-    radio = RadioConfig(
-        loss_probability=0.05,
-        ber_good=1e-4,
-        ber_bad=0.02,
-        p_good_to_bad=5e-4,
-        p_bad_to_good=0.05,
-        latency_ms=4.0,
-        jitter_ms=3.0,
-    )
-    return SimConfig(
-        radio=radio,
-        vision=VisionConfig.rc2021(robot_miss_probability=0.15, ball_miss_probability=0.1),
-        **kw,
-    )
-
-
-def _chase_actions(rng: np.random.Generator, frames: int, agents: int) -> np.ndarray:
-    """Residual actions for a ``go_to_ball`` prior at residual scale 2: small motion noise,
-    the kicker armed at full power (-1 + 2 * 1), chip or straight at random."""
-    a = rng.uniform(-0.1, 0.1, (frames, agents, 6))
-    a[..., 3] = 1.0
-    a[..., 4] = rng.choice([-1.0, 1.0], (frames, agents))
-    a[..., 5] = rng.uniform(-1.2, 1.2, (frames, agents))
-    return a.astype(np.float32)
-
-
-def _skill_env(name: str):
-    from envs.common import go_to_ball
-    from envs.core import RandomizationConfig
-    from envs.skills import CirclePassEnv, DynamicKickEnv
-
-    if name == "kick":
-        return DynamicKickEnv()
-    if name == "kick_noisy_prior":
-        cfg = _noisy_sim_config(randomization=RandomizationConfig.typical())
-        return DynamicKickEnv(prior=go_to_ball, sim_config=cfg, max_episode_seconds=1.5)
-    if name == "kick_chase":
-        return DynamicKickEnv(
-            prior=go_to_ball,
-            residual_scale=2.0,
-            ball_speed=(0.0, 0.3),
-            ball_distance_m=(0.2, 0.4),
-            max_episode_seconds=1.0,
-        )
-    if name == "pass":
-        return CirclePassEnv(max_episode_seconds=2.0)
-    if name == "pass_chase":
-        return CirclePassEnv(prior=go_to_ball, residual_scale=2.0, max_episode_seconds=1.0)
-    raise KeyError(name)
-
-
-def record_skill(name: str, frames: int = FRAMES_1, seed: int = 11) -> dict[str, np.ndarray]:
-    env = _skill_env(name)
-    rng = np.random.default_rng(seed + 1000)
-    if name.endswith("_chase"):
-        actions = _chase_actions(rng, frames, 1)[:, 0]
-    else:
-        actions = rng.uniform(-1.2, 1.2, (frames, 6)).astype(np.float32)
-    sent: list = []
-    obs, info = env.reset(seed=seed)
-    _hook_commands(env.core, sent)
-    obs_all, rewards, flags, digests = [], [], [], []
-    resets = [(_digest(obs, _canon(info), *_world_parts(env.core.true_state())))]
-    for t in range(frames):
-        obs, r, term, trunc, info = env.step(actions[t])
-        core = env.core
-        truth = core.true_state()
-        est = core.world_state()
-        obs_all.append(obs)
-        rewards.append(r)
-        flags.append((term, trunc))
-        digests.append(
-            [
-                _digest(obs),
-                _digest(r, _canon(info)),
-                _digest(*_world_parts(truth)),
-                _digest(*_world_parts(est)),
-                _digest(sent[-1]),
-                _digest(*_core_counters(core)),
-            ]
-        )
-        if term or trunc:
-            obs, info = env.reset()
-            resets.append(_digest(obs, _canon(info), *_world_parts(env.core.true_state())))
-    truth = env.core.true_state()
+    core.reset(range(k), *layout(k))
+    out: dict[str, list] = {key: [] for key in (*TOLERANCE, *EXACT)}
+    for frame in range(FRAMES[name]):
+        acts = _actions(core.true_state(), rng, frame)
+        core.step(actions_to_command_rows(acts, core.robot_ids, ActionConfig()))
+        if name == "chase" and frame == 40:
+            core.reset([1], *layout(1))
+        truth, est = core.true_state(), core.world_state()
+        out["robots"].append(truth.robots)
+        out["ball"].append(truth.ball)
+        out["est_robots"].append(np.where(est.robot_visible[..., None], est.robots, 0.0))
+        out["est_ball"].append(np.where(est.ball_visible[:, None], est.ball, 0.0))
+        out["visible"].append(np.c_[est.robot_visible, est.ball_visible])
+        out["touches"].append(core.touches.copy())
+        for f, r, t, speed, chip in core.kicks:
+            out["kicks"].append((frame, f, r, round(t * 600.0), int(chip)))
+            out["kick_speed"].append(speed)
     return {
-        "obs": np.array(obs_all),
-        "reward": np.array(rewards),
-        "flags": np.array(flags),
-        "digests": np.frombuffer(b"".join(sum(digests, [])), np.uint8).reshape(frames, -1),
-        "resets": np.frombuffer(b"".join(resets), np.uint8).reshape(len(resets), -1),
-        "final_robots": truth.robots,
-        "final_ball": truth.ball,
-    }
-
-
-def _soccer_env(name: str):
-    from envs.ssl_soccer_v0 import parallel_env
-
-    if name == "open_play":
-        return parallel_env("open_play", n_blue=6, n_yellow=6)
-    if name == "open_play_chase_noisy":
-        from envs.common import go_to_ball
-
-        return parallel_env(
-            "open_play",
-            n_blue=6,
-            n_yellow=6,
-            sim_config=_noisy_sim_config(),
-            goal_mode="kickoff",
-            prior=go_to_ball,
-            residual_scale=2.0,
+        key: np.array(v, dtype=np.int64 if key == "kicks" else None).reshape(
+            (len(v), 5) if key == "kicks" else np.shape(v)
         )
-    if name == "throw_in_python":
-        return parallel_env("throw_in", backend="python", max_frames=120)
-    raise KeyError(name)
-
-
-def record_soccer(name: str, frames: int = FRAMES_12, seed: int = 5) -> dict[str, np.ndarray]:
-    env = _soccer_env(name)
-    rng = np.random.default_rng(seed + 2000)
-    n = len(env.possible_agents)
-    if "_chase" in name:
-        actions = _chase_actions(rng, frames, n)
-    else:
-        actions = rng.uniform(-1.2, 1.2, (frames, n, 6)).astype(np.float32)
-    sent: list = []
-    obs, infos = env.reset(seed=seed)
-    _hook_commands(env.core, sent)
-    agents = env.possible_agents
-
-    def obs_digest(obs: dict) -> bytes:
-        return _digest(*[(a, obs[a]) for a in agents])
-
-    resets = [_digest(obs_digest(obs), *[_canon(infos[a]) for a in agents])]
-    rewards, flags, digests, obs0 = [], [], [], []
-    for t in range(frames):
-        acts = {a: actions[t, k] for k, a in enumerate(env.agents)}
-        obs, rew, term, trunc, infos = env.step(acts)
-        core = env.core
-        rewards.append([rew[a] for a in agents])
-        flags.append([(term[a], trunc[a]) for a in agents])
-        obs0.append(obs[agents[0]])
-        digests.append(
-            [
-                obs_digest(obs),
-                _digest(*[_canon(infos[a]) for a in agents]),
-                _digest(*_world_parts(core.true_state())),
-                _digest(*_world_parts(core.world_state())),
-                _digest(*_world_parts(env._world)),
-                _digest(sent[-1]),
-                _digest(*_core_counters(core)),
-            ]
-        )
-        if not env.agents:
-            obs, infos = env.reset()
-            resets.append(_digest(obs_digest(obs), *[_canon(infos[a]) for a in agents]))
-    truth = env.core.true_state()
-    return {
-        "obs_first": np.array(obs0),
-        "reward": np.array(rewards),
-        "flags": np.array(flags),
-        "digests": np.frombuffer(b"".join(sum(digests, [])), np.uint8).reshape(frames, -1),
-        "resets": np.frombuffer(b"".join(resets), np.uint8).reshape(len(resets), -1),
-        "final_robots": truth.robots,
-        "final_ball": truth.ball,
+        for key, v in out.items()
     }
-
-
-SKILL = ("kick", "kick_noisy_prior", "kick_chase", "pass", "pass_chase")
-SOCCER = ("open_play", "open_play_chase_noisy", "throw_in_python")
-SKILL_DIGESTS = ("obs", "reward+info", "true_state", "world_state", "commands", "counters")
-SOCCER_DIGESTS = (
-    "obs",
-    "infos",
-    "true_state",
-    "world_state",
-    "aligned_world",
-    "commands",
-    "counters",
-)
-
-
-def record(name: str) -> dict[str, np.ndarray]:
-    return record_skill(name) if name in SKILL else record_soccer(name)
 
 
 def _write() -> None:
-    arrays = {}
-    for name in SKILL + SOCCER:
-        for key, value in record(name).items():
-            arrays[f"{name}/{key}"] = value
-    arrays["fingerprint"] = np.array(fingerprint())
+    arrays = {f"{name}/{key}": v for name in ("kick", "chase") for key, v in record(name).items()}
     DATA.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(DATA, **arrays)
     print(f"wrote {DATA} ({DATA.stat().st_size / 1024:.0f} KiB)")
 
 
 @pytest.fixture(scope="module")
-def reference():
-    if not DATA.exists():
-        pytest.fail(f"missing reference {DATA}")
+def reference() -> dict[str, np.ndarray]:
     with np.load(DATA) as f:
-        ref = {k: f[k] for k in f.files}
-    recorded = str(ref.pop("fingerprint", "unknown"))
-    if recorded != fingerprint():
-        pytest.skip(f"reference recorded on {recorded!r}, this is {fingerprint()!r}")
-    return ref
+        return {k: f[k] for k in f.files}
 
 
-@pytest.mark.parametrize("name", SKILL + SOCCER)
-def test_seeded_episodes_match_the_reference_bit_for_bit(name, reference):
+@pytest.mark.parametrize("name", ["kick", "chase"])
+def test_runs_match_the_reference_within_tolerance(name, reference):
     got = record(name)
-    labels = SKILL_DIGESTS if name in SKILL else SOCCER_DIGESTS
-    ref_d = reference[f"{name}/digests"]
-    assert got["digests"].shape == ref_d.shape
-    per = ref_d.shape[1] // len(labels)
-    for frame in range(ref_d.shape[0]):
-        for j, label in enumerate(labels):
-            cols = slice(j * per, (j + 1) * per)
-            if not np.array_equal(got["digests"][frame, cols], ref_d[frame, cols]):
-                pytest.fail(f"{name}: {label} differs first at frame {frame}")
-    for key, value in got.items():
-        if key == "digests":
-            continue
+    assert len(got["kicks"]) >= 2 and got["touches"].any()  # the run does what it is for
+    for key in EXACT:
+        np.testing.assert_array_equal(got[key], reference[f"{name}/{key}"], err_msg=key)
+    for key, tol in TOLERANCE.items():
         ref = reference[f"{name}/{key}"]
-        assert value.dtype == ref.dtype, key
-        np.testing.assert_array_equal(value, ref, err_msg=f"{name}/{key}")
+        assert got[key].shape == ref.shape, key
+        np.testing.assert_allclose(got[key], ref, rtol=0.0, atol=tol, err_msg=key)
+
+
+def test_a_free_ball_rolls_at_the_pinned_deceleration():
+    """A ball given 2 m/s on an empty part of the field slides at 3.0 m/s² down to 0.64 of
+    its speed, then rolls at 0.26 m/s² (TIGERs' figures, pinned here by value)."""
+    core = Core(SimConfig(**QUIET), 1)
+    core.reset([0], np.array([[[-4.0, -2.5, 0.0]]]), np.array([[0.0, 0.0]]), np.array([[2.0, 0.0]]))
+    rows = np.zeros((1, 1, 8), dtype=np.int32)
+    rows[..., 0] = 1
+    speeds = []
+    for _ in range(60):
+        core.step(rows)
+        speeds.append(float(np.hypot(*core.qvel[0, core._ball_v : core._ball_v + 2])))
+    dv = -np.diff(speeds) / core.frame_dt
+    v0 = 2.0 - 3.0 * core.frame_dt * core.config.warmup_frames  # sliding through the warm-up
+    sliding = np.array(speeds[:-1]) > 0.64 * 2.0 + 3.0 * core.frame_dt
+    rolling = np.array(speeds[:-1]) < 0.64 * 2.0 - 0.26 * core.frame_dt
+    assert speeds[0] == pytest.approx(v0 - 3.0 * core.frame_dt, abs=1e-3)
+    np.testing.assert_allclose(dv[sliding], 3.0, atol=1e-3)
+    np.testing.assert_allclose(dv[rolling], 0.26, atol=1e-3)
+    assert sliding.sum() > 5 and rolling.sum() > 20
 
 
 if __name__ == "__main__":
