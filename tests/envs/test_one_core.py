@@ -1,0 +1,212 @@
+"""envs.core.Core: the one core over K >= 1 fields, its two backends and its touches.
+
+What the SimCore tests (test_core.py, test_frame_loop.py, test_vision.py) check of the
+scalar core is checked here of Core: the Python reference backend equals the C backend bit
+for bit (K = 1 and K = 3, noisy and quiet, randomised rebuilds, subset resets), a field
+equals the scalar core's episode with nothing random, the Python backend runs where the C
+library cannot be built, and the frame loop records the ball-robot touches itself.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from envs import _frame_native
+from envs.core import Core, RandomizationConfig, SimConfig
+from envs.vision import VisionConfig
+from firmware_model.config import radio_preset
+from host.action import ActionConfig, actions_to_command_rows
+
+QUIET = dict(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
+
+
+def _c_available() -> bool:
+    try:
+        _frame_native.load()
+    except _frame_native.FrameBuildError:  # pragma: no cover - depends on the machine
+        return False
+    return True
+
+
+needs_c = pytest.mark.skipif(not _c_available(), reason="the C frame loop does not build here")
+
+
+def _layout(rng: np.random.Generator, m: int, n: int):
+    poses = np.zeros((m, n, 3))
+    poses[..., 0] = rng.uniform(-1.5, 1.5, (m, n))
+    poses[..., 1] = rng.uniform(-1.0, 1.0, (m, n))
+    poses[..., 2] = rng.uniform(-np.pi, np.pi, (m, n))
+    return poses, rng.uniform(-0.5, 0.5, (m, 2)), np.c_[rng.uniform(-1, 1, (m, 2)), np.zeros(m)]
+
+
+def _toward_ball(truth, rng: np.random.Generator) -> np.ndarray:
+    k, n, _ = truth.robots.shape
+    d = truth.ball[:, None, :2] - truth.robots[..., :2]
+    c, s = np.cos(truth.robots[..., 2]), np.sin(truth.robots[..., 2])
+    a = rng.uniform(-1.0, 1.0, (k, n, 6))
+    a[..., 0] = np.clip(c * d[..., 0] + s * d[..., 1], -1, 1)
+    a[..., 1] = np.clip(-s * d[..., 0] + c * d[..., 1], -1, 1)
+    return a
+
+
+def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[Core, list]:
+    core = Core(cfg, k, np.random.default_rng(3), backend=backend)
+    rng = np.random.default_rng(1)
+    randomized = cfg.randomization.active
+
+    def rngs(m: int, s: int):
+        return [np.random.default_rng(s + j) for j in range(m)] if randomized else None
+
+    core.reset(range(k), *_layout(rng, k, core.n_robots), rngs=rngs(k, 100))
+    log = []
+    for frame in range(frames):
+        acts = _toward_ball(core.true_state(), rng)
+        core.step(actions_to_command_rows(acts, core.robot_ids, ActionConfig()))
+        if frame == 50 and k > 1:  # a subset resets mid-run
+            core.reset([k - 1, 0], *_layout(rng, 2, core.n_robots), rngs=rngs(2, frame))
+        w = core.world_state()
+        log.append(
+            (core.qpos.copy(), core.qvel.copy(), w.robots, w.ball, core.touches.copy(),
+             core.touch_order, list(core.kicks), core.t.copy())
+        )  # fmt: skip
+    return core, log
+
+
+def _assert_same(a: list, b: list) -> None:
+    assert len(a) == len(b)
+    for frame, (x, y) in enumerate(zip(a, b, strict=True)):
+        for u, v in zip(x, y, strict=True):
+            if isinstance(u, np.ndarray):
+                assert u.dtype == v.dtype and u.tobytes() == v.tobytes(), frame
+            else:
+                assert u == v, frame
+
+
+@needs_c
+@pytest.mark.parametrize("k", [1, 3])
+@pytest.mark.parametrize("quiet", [True, False], ids=["quiet", "noisy"])
+def test_python_backend_equals_c_bit_for_bit(k: int, quiet: bool) -> None:
+    cfg = SimConfig(n_blue=2, n_yellow=1, **(QUIET if quiet else {}))
+    (a, la), (b, lb) = _run("python", cfg, k, 90), _run("c", cfg, k, 90)
+    assert a.backend == "python" and b.backend == "c"
+    _assert_same(la, lb)
+    assert any(log[4].any() for log in la)  # there were touches
+    assert a.warnings() == b.warnings()
+
+
+@needs_c
+def test_python_backend_equals_c_across_randomised_rebuilds() -> None:
+    cfg = SimConfig(randomization=RandomizationConfig.typical(), radio=radio_preset("noisy"))
+    (_, la), (b, lb) = _run("python", cfg, 3, 70), _run("c", cfg, 3, 70)
+    _assert_same(la, lb)
+    masses = {b.field_config(i).robot.geometry.mass_kg for i in range(3)}
+    assert len(masses) == 3
+    assert b.fields[0].model is not b.fields[1].model  # rebuilt per field
+
+
+def test_python_backend_runs_without_the_c_library(monkeypatch) -> None:
+    def broken() -> None:
+        raise _frame_native.FrameBuildError("no compiler")
+
+    monkeypatch.setattr(_frame_native, "load", broken)
+    with pytest.warns(RuntimeWarning, match="Python loop"):
+        core = Core(SimConfig(**QUIET), 2)
+    assert core.backend == "python" and core.vision.backend == "numpy"
+    with pytest.raises(_frame_native.FrameBuildError):
+        Core(SimConfig(), 1, backend="c")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert Core(SimConfig(), 1, backend="python").backend == "python"
+    poses, balls, vels = _layout(np.random.default_rng(0), 2, 1)
+    core.reset([0, 1], poses, balls, vels)
+    rows = np.zeros((2, 1, 8), np.int32)
+    rows[..., 0], rows[..., 1] = 1, 300
+    for _ in range(10):
+        core.step(rows)
+    assert np.all(core.frame == 10) and np.all(np.abs(core.qvel[:, :2]) > 0.0)
+
+
+def test_bad_backend_and_n_fields() -> None:
+    with pytest.raises(ValueError, match="backend"):
+        Core(SimConfig(), 1, backend="cuda")
+    with pytest.raises(ValueError, match="n_fields"):
+        Core(SimConfig(), 0)
+    assert Core(SimConfig()).n_fields == 1  # one field by default
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])
+def test_a_robot_driven_into_a_resting_ball_is_recorded(backend: str) -> None:
+    """The robot's hull meets the ball within a frame's physics steps: a touch, although
+    no end-of-frame contact or velocity jump is needed to see it."""
+    core = Core(SimConfig(n_blue=2, **QUIET), 1, backend=backend)
+    poses = np.array([[[-0.5, 0.0, 0.0], [2.0, 2.0, 0.0]]])
+    core.reset([0], poses, np.array([[0.0, 0.0]]))
+    rows = np.zeros((1, 2, 8), np.int32)
+    rows[..., 0] = 1
+    rows[0, 0, 1] = 1500  # 1.5 m/s forward, toward the ball
+    first = None
+    for frame in range(60):
+        core.step(rows)
+        if core.touches[0, 0] and first is None:
+            first = frame
+            assert core.touch_order == [[0]]
+        assert not core.touches[0, 1]  # the far robot never touches
+    assert first is not None
+    assert np.hypot(*core.qvel[0, core._ball_v : core._ball_v + 2]) > 0.5  # it was pushed
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])
+def test_a_ball_rolling_past_is_not_a_touch(backend: str) -> None:
+    core = Core(SimConfig(n_blue=1, **QUIET), 1, backend=backend)
+    core.reset([0], np.array([[[0.0, 0.3, 0.0]]]), np.array([[-1.0, 0.0]]), np.array([[2, 0.0]]))
+    rows = np.zeros((1, 1, 8), np.int32)
+    rows[..., 0] = 1
+    for _ in range(60):
+        core.step(rows)
+        assert not core.touches.any() and core.touch_order == [[]]
+    assert core.qpos[0, core._ball_q] > 0.2  # the ball went past the robot
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])
+def test_a_kick_is_a_touch_and_the_kicked_ball_touches_the_next_robot(backend: str) -> None:
+    core = Core(SimConfig(n_blue=2, **QUIET), 1, backend=backend)
+    poses = np.array([[[-0.3, 0.0, 0.0], [0.25, 0.1, np.pi]]])
+    core.reset([0], poses, np.array([[0.0, 0.0]]))
+    a = np.full((1, 2, 6), -1.0)
+    a[0, :, :3] = 0.0
+    a[0, 0, 0], a[0, 0, 3] = 0.3, 0.5  # robot 0 drives at the ball, kicker armed
+    rows = actions_to_command_rows(a, core.robot_ids, ActionConfig())
+    frames: dict[int, list[int]] = {}
+    for frame in range(40):
+        core.step(rows)
+        assert set(core.touch_order[0]) == set(np.flatnonzero(core.touches[0]).tolist())
+        for _, robot, *_ in core.kicks:
+            assert core.touches[0, robot]
+            frames.setdefault(robot, []).append(frame)
+        for r in core.touch_order[0]:
+            frames.setdefault(10 + r, []).append(frame)
+    assert len(frames[0]) == 1  # one kick, by robot 0
+    assert frames[10] == frames[0]  # its frame's only touch
+    assert min(frames[11]) > frames[0][0]  # the kicked ball reached robot 1 later
+
+
+def test_reset_of_a_subset_leaves_the_other_fields_alone() -> None:
+    cfg = SimConfig(**QUIET)
+    a, b = Core(cfg, 3, backend="python"), Core(cfg, 3, backend="python")
+    poses, balls, vels = _layout(np.random.default_rng(0), 3, 1)
+    for core in (a, b):
+        core.reset(range(3), poses, balls, vels)
+    rows = np.zeros((3, 1, 8), np.int32)
+    rows[..., 0], rows[..., 1] = 1, 400
+    for _ in range(5):
+        a.step(rows)
+        b.step(rows)
+    p2, b2, v2 = _layout(np.random.default_rng(9), 1, 1)
+    a.reset([1], p2, b2, v2)
+    for i in (0, 2):
+        np.testing.assert_array_equal(a.qpos[i], b.qpos[i])
+    assert a.frame.tolist() == [5, 0, 5] and a.t[1] == pytest.approx(4 * a.frame_dt)
+    assert not a.touches[1].any()
