@@ -1,6 +1,6 @@
 """Build and load the C frame loop (``csrc/frame.c``) with ctypes.
 
-``frame.c`` runs a whole 1/60 s command frame of :class:`~envs.core.SimCore` (firmware,
+``frame.c`` runs a whole 1/60 s command frame of a field (:class:`~envs.core.Core`; firmware,
 ball sensor, kicks, ball model, dribbler and ``mj_step1`` / ``mj_step2`` for every physics
 step) in one call. It is compiled together with the firmware's hot path
 (``firmware_model/csrc/firmware.c``, with the firmware's own :data:`~firmware_model._native.
@@ -15,8 +15,9 @@ version, so that an edit or a mujoco upgrade triggers a rebuild.
 
 The same library holds the batched core's host-side pipeline (``csrc/pipeline.c``: the
 vision capture and poll of :class:`~envs.vision_batch.BatchVision`, the radio queue of
-:class:`~envs.batch.BatchCore`), whose state structs are mirrored here too
-(:class:`PipelineVision`, :class:`PipelineRadio`).
+:class:`~envs.core.Core`), whose state structs are mirrored here too
+(:class:`PipelineVision`, :class:`PipelineRadio`), and the one call that runs a whole
+frame of every field of :class:`~envs.core.Core` (``pl_core_step``, :class:`PipelineCore`).
 
 The ctypes structures below mirror ``csrc/frame.h``; :func:`load` checks their sizes (and the
 firmware's) against the library and the mujoco header version against the loaded mujoco.
@@ -38,6 +39,7 @@ __all__ = [
     "PL_MAX_ROBOTS",
     "SIM_MAX_ROBOTS",
     "FrameBuildError",
+    "PipelineCore",
     "PipelineRadio",
     "PipelineVision",
     "SimBall",
@@ -207,7 +209,7 @@ class PipelineVision(ctypes.Structure):
 
 
 class PipelineRadio(ctypes.Structure):
-    """Mirror of ``pl_radio``: :class:`~envs.batch.BatchCore`'s frames in flight (pointers
+    """Mirror of ``pl_radio``: :class:`~envs.radio_queue.RadioQueue`'s frames in flight (pointers
     to its arrays, per team code) for the C send and stage."""
 
     _fields_ = [
@@ -228,6 +230,37 @@ class PipelineRadio(ctypes.Structure):
         ("sequence", _ptr),
         ("accepted", _ptr),
         ("commands", _ptr),
+    ]
+
+
+class PipelineCore(ctypes.Structure):
+    """Mirror of ``pl_core``: one frame of every field of :class:`~envs.core.Core` in one
+    call (``pl_core_step``)."""
+
+    _fields_ = [
+        ("radio", _ptr),
+        ("vision", _ptr),
+        ("ctx", _ptr),
+        ("n_fields", _i32),
+        ("nq", _i32),
+        ("nv", _i32),
+        ("ball_q", _i32),
+        ("frame_time", _f64),
+        ("send_no", _i64),
+        ("t_arr", _ptr),
+        ("rows", _ptr),
+        ("t", _ptr),
+        ("t0", _ptr),
+        ("slot_out", _ptr),
+        ("deliver", _ptr),
+        ("post", _ptr),
+        ("t_del", _ptr),
+        ("rare", _ptr),
+        ("n_kicks", _ptr),
+        ("kicked", _ptr),
+        ("qpos", _ptr),
+        ("qvel", _ptr),
+        ("out", _ptr),
     ]
 
 
@@ -281,6 +314,7 @@ def _configure(lib: ctypes.CDLL) -> None:
             "pl_vision_poll": (_i32, [_ptr, _i32, _ptr, _ptr, _i64]),
             "pl_radio_send": (_i32, [_ptr, _i32, _ptr, _ptr, _ptr, _i64, _ptr]),
             "pl_radio_stage": (_i32, [_ptr, _i32, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
+            "pl_core_step": (_i32, [_ptr]),
         },
     )
     _fw_native.check_sizes(
@@ -295,6 +329,7 @@ def _configure(lib: ctypes.CDLL) -> None:
             "sim_fw_buffers_size": ctypes.sizeof(_fw_native.Buffers),
             "pl_vision_size": ctypes.sizeof(PipelineVision),
             "pl_radio_size": ctypes.sizeof(PipelineRadio),
+            "pl_core_size": ctypes.sizeof(PipelineCore),
         },
     )
     header, runtime = lib.sim_header_version(), mujoco.mj_version()

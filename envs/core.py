@@ -1006,6 +1006,73 @@ class Core:
                 total[key] = total.get(key, 0) + value
         return total
 
+    # ------------------------------------------------------------------ one-call frame
+
     def _init_fast(self) -> None:
+        """The frame of every field in one C call (``pl_core_step``) where it applies: the
+        C backend and a radio without bit errors (a corrupted frame needs the decoder
+        between the stage and the physics). The same work as :meth:`_step_frame`, in the
+        same order, with the same random draws."""
         self._all_started = False
         self._fast = None
+        q = self.radio_queue
+        if self._lib is None or q.radio._chains:
+            return
+        k, n_teams = self.n_fields, len(q._teams)
+        self._t_arr = np.zeros(k * n_teams)
+        self._t0 = np.zeros(k)
+        self._fast_out = np.zeros(2, dtype=np.int32)
+        st = self._core_state = _frame_native.PipelineCore()
+        st.radio = ctypes.addressof(q._queue)
+        st.vision = self.vision.native_state
+        st.ctx = self._ctx.ctypes.data
+        st.n_fields, st.nq, st.nv, st.ball_q = k, self.nq, self.nv, self._ball_q
+        st.frame_time = self.steps_per_frame * self.dt
+        st.t_arr, st.t, st.t0 = (a.ctypes.data for a in (self._t_arr, self.t, self._t0))
+        st.slot_out = q._slot_out.ctypes.data
+        st.deliver, st.post, st.t_del, st.rare = q._stage_out
+        st.n_kicks, st.kicked = self._n_kicks.ctypes.data, self.kicked.ctypes.data
+        st.qpos, st.qvel = self.qpos.ctypes.data, self.qvel.ctypes.data
+        st.out = self._fast_out.ctypes.data
+        self._c_core_step = functools.partial(self._lib.pl_core_step, ctypes.addressof(st))
+        self._transmit = functools.partial(q.radio.transmit_all, self.t, n_teams, self._t_arr)
+        self._fast = self._step_fast
+
+    def _step_fast(self, rows: np.ndarray) -> None:
+        """:meth:`_step_frame` of every field: the radio's and the vision's draws, one C
+        call, the kicks (when there were any) and the tracker's update."""
+        if rows.dtype != np.int32 or not rows.flags.c_contiguous:
+            rows = np.ascontiguousarray(rows, dtype=np.int32)
+        q = self.radio_queue
+        self._transmit()
+        q._sends += 1
+        self.vision.draw_all()
+        st = self._core_state
+        st.rows = data_address(rows)
+        st.send_no = q._sends
+        rc = self._c_core_step()
+        while rc > 0:  # a ring is full (nothing done): grow it and run the frame again
+            if rc & 4:
+                self.vision.grow()
+            for team in (0, 1):
+                if rc >> team & 1:
+                    q._grow(team)
+            rc = self._c_core_step()
+        if rc:
+            raise RuntimeError(f"pl_core_step failed ({rc})")
+        n_kicks, rounds = self._fast_out.tolist()
+        if n_kicks or self.kicks:
+            self.kicks = []
+            if n_kicks:
+                self._record_kicks(None, self._all, self._n_kicks, self._t0)
+        tracker = self.tracker
+        for frame in self.vision.round_views(rounds) if rounds else ():
+            tracker.update(
+                frame.t_capture,
+                frame.present,
+                frame.ball_xy,
+                frame.ball_seen,
+                frame.robot_xy,
+                frame.robot_yaw,
+                frame.robot_seen,
+            )

@@ -535,12 +535,7 @@ class BatchVision:
             ps = pose.strides
         rng = self._rng
         if m == self.n_fields:
-            if self._noisy:
-                rng.standard_normal(out=self._noise)
-            if self._p_ball > 0.0:
-                rng.random(out=self._u_ball)
-            if self._robot_miss:
-                rng.random(out=self._u_robot)
+            self.draw_all()
         else:
             if self._noisy:
                 rng.standard_normal(out=self._noise[:m])
@@ -565,6 +560,35 @@ class BatchVision:
             rc = self._c_observe(*args)
         if rc:
             raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
+
+    def draw_all(self) -> None:
+        """The C backend's draws of an :meth:`observe` of every field into its buffers
+        (for a caller that runs the capture itself, ``pl_core_step``)."""
+        rng = self._rng
+        if self._noisy:
+            rng.standard_normal(out=self._noise)
+        if self._p_ball > 0.0:
+            rng.random(out=self._u_ball)
+        if self._robot_miss:
+            rng.random(out=self._u_robot)
+
+    def round_views(self, rounds: int) -> list[VisionFrames]:
+        """The first ``rounds`` rounds of the C backend's poll output over every field
+        (views, valid until the next poll)."""
+        m = self.n_fields
+        frames = self._frames.get(m)
+        if frames is None:
+            frames = self._frames[m] = self._round_views(m)
+        return frames[:rounds]
+
+    @property
+    def native_state(self) -> int:
+        """The address of the C backend's ``pl_vision`` struct."""
+        return ctypes.addressof(self._state)
+
+    def grow(self) -> None:
+        """Double the rings (a caller's capture found one full)."""
+        self._grow(2 * self._cap)
 
     def _poll_c(self, t_now: np.ndarray | float, fields: np.ndarray | None) -> list[VisionFrames]:
         """:meth:`poll` in C: one call writes the rounds into the output buffers."""

@@ -383,3 +383,33 @@ class BatchRadio:
         t_arrival = np.full(m, np.inf)
         t_arrival[kept] = t_send[kept] + delay / 1000.0
         return lost, t_arrival, flips
+
+    def transmit_all(self, t_fields: np.ndarray, n_teams: int, out: np.ndarray) -> None:
+        """:meth:`transmit` on every channel (field-major, ``n_teams`` channels per field
+        sending at that field's time ``t_fields``), the arrival times into ``out``, for a
+        config without bit errors: the same draws, counters and arrival times, with less
+        overhead (scalar draws for a single channel).
+
+        Raises:
+            ValueError: the config has bit errors (use :meth:`transmit`).
+        """
+        if self._chains:
+            raise ValueError("transmit_all draws no bit errors; this config has them")
+        rng, cfg = self._rng, self.config
+        if self.n_channels == 1:  # rng.random() is rng.random(1)[0], and so on
+            self.sent[0] += 1
+            if rng.random() < cfg.loss_probability:
+                self.lost[0] += 1
+                out[0] = np.inf
+                return
+            latency = float(self.latency_ms[0])
+            delay = latency
+            if cfg.jitter_ms > 0.0:
+                delay = latency + cfg.jitter_ms * rng.standard_normal()
+                while delay < 0.0:
+                    delay = latency + cfg.jitter_ms * rng.standard_normal()
+            out[0] = float(t_fields[0]) + delay / 1000.0
+            return
+        t_send = t_fields if n_teams == 1 else np.repeat(t_fields, n_teams)
+        _, t_arrival, _ = self.transmit(t_send, 0)
+        out[:] = t_arrival

@@ -23,7 +23,7 @@ def _core_class():
     return Core
 
 
-def core_overhead(n_fields: int = 1, frames: int = 2000, repeats: int = 3) -> dict[str, float]:
+def core_overhead(n_fields: int = 1, frames: int = 500, repeats: int = 9) -> dict[str, float]:
     """Best-of-``repeats`` seconds per frame of ``Core(n_fields)`` (one blue robot, the
     default noisy vision and radio) and of ``steps_per_frame`` bare ``mj_step`` calls of the
     same model on one ``MjData``; ``overhead`` is core per field frame / bare - 1."""
@@ -38,19 +38,17 @@ def core_overhead(n_fields: int = 1, frames: int = 2000, repeats: int = 3) -> di
     rows = np.zeros((k, n, 8), dtype=np.int32)
     rows[..., 0] = 1
     rows[..., 1] = 200  # drive forward: wheels, contacts
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(frames):
-            core.step(rows)
-        best = min(best, (time.perf_counter() - t0) / frames)
     f = core.fields[0]
     model = f.world.model
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     spf = core.steps_per_frame
-    bare = np.inf
-    for _ in range(repeats):
+    best = bare = np.inf
+    for _ in range(repeats):  # interleaved, the best of each: a loaded machine's noise
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            core.step(rows)
+        best = min(best, (time.perf_counter() - t0) / frames)
         t0 = time.perf_counter()
         for _ in range(frames):
             for _ in range(spf):
@@ -70,10 +68,11 @@ def core_overhead(n_fields: int = 1, frames: int = 2000, repeats: int = 3) -> di
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--fields", type=int, nargs="+", default=[1, 128])
-    parser.add_argument("--frames", type=int, default=2000)
+    parser.add_argument("--frames", type=int, default=500)
+    parser.add_argument("--repeats", type=int, default=9)
     args = parser.parse_args()
     for k in args.fields:
-        r = core_overhead(k, max(20, args.frames // k))
+        r = core_overhead(k, max(5, args.frames // k), args.repeats)
         print(
             f"K={k:4d}: {r['frame_s'] * 1e6:9.1f} us/frame, {r['field_frame_s'] * 1e6:7.1f} us"
             f"/field frame, bare 10 mj_step {r['bare_s'] * 1e6:6.1f} us, overhead "

@@ -5,6 +5,8 @@
  */
 #include "pipeline.h"
 
+#include "frame.h"
+
 #include <math.h>
 
 #define PL_PI 3.141592653589793
@@ -304,4 +306,36 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
         }
     }
     return n_rare;
+}
+
+/* ------------------------------------------------------------------ one frame */
+
+size_t pl_core_size(void) { return sizeof(pl_core); }
+
+int32_t pl_core_step(const pl_core *c) {
+    const pl_vision *vs = c->vision;
+    const int32_t k = c->n_fields;
+    for (int32_t i = 0; i < k; ++i)
+        if (vs->count[i] >= vs->cap) return 4;
+    const int32_t rc = pl_radio_send(c->radio, k, NULL, c->t_arr, c->rows, c->send_no,
+                                     c->slot_out);
+    if (rc) return rc; /* a full ring (nothing done) or -1 */
+    if (pl_radio_stage(c->radio, k, NULL, c->t, c->deliver, c->post, c->t_del, c->rare))
+        return -2;
+    sim_frame_batch((const sim_context *const *)c->ctx, k, c->deliver, c->post, c->n_kicks,
+                    c->qpos, c->qvel);
+    int32_t kicks = 0;
+    for (int32_t i = 0; i < k; ++i) {
+        kicks += c->n_kicks[i];
+        c->kicked[i] = c->n_kicks[i] > 0;
+        c->t0[i] = c->t[i];
+        c->t[i] = c->t[i] + c->frame_time;
+    }
+    const double *ball = c->qpos + c->ball_q;
+    if (pl_vision_observe(vs, k, NULL, c->t, ball, c->nq, 3, c->qpos, c->nq, 3)) return -1;
+    const int32_t rounds = pl_vision_poll(vs, k, NULL, c->t, 1);
+    if (rounds < 0) return -1;
+    c->out[0] = kicks;
+    c->out[1] = rounds;
+    return 0;
 }

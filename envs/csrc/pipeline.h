@@ -138,4 +138,44 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
 int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, const double *t,
                        int32_t *deliver, uint8_t *post, double *t_del, int32_t *rare);
 
+/* ------------------------------------------------------------------ one frame */
+
+/* Everything pl_core_step needs for a frame of every field (envs.core.Core's fast path);
+ * the pointers stay valid between frames (Python rebinds what grows). */
+typedef struct {
+    const pl_radio *radio;
+    const pl_vision *vision;
+    const void *const *ctx;                 /* (K,) sim_context pointers (frame.h) */
+    int32_t n_fields;
+    int32_t nq, nv;                         /* qpos / qvel width of every field */
+    int32_t ball_q;                         /* first qpos address of the ball */
+    double frame_time;                      /* steps * dt */
+    int64_t send_no;                        /* this frame's send counter */
+    const double *t_arr;                    /* (K * n_teams,) radio arrivals, inf: lost */
+    const int32_t *rows;                    /* (K, n, 8) this frame's command rows */
+    double *t;                              /* (K,) field times: read, then advanced */
+    double *t0;                             /* (K,) out: the times before the frame */
+    int32_t *slot_out;                      /* (K, n_teams) send scratch */
+    int32_t *deliver;                       /* (K,) stage scratch */
+    uint8_t *post;                          /* (K,) */
+    double *t_del;                          /* (K,) */
+    int32_t *rare;                          /* (2K, 2) */
+    int32_t *n_kicks;                       /* (K,) out: kicks per field */
+    uint8_t *kicked;                        /* (K,) out: n_kicks > 0 */
+    double *qpos, *qvel;                    /* (K, nq), (K, nv) out */
+    int32_t *out;                           /* (2,) out: total kicks, vision rounds */
+} pl_core;
+
+size_t pl_core_size(void);
+
+/*
+ * One frame of every field: pl_radio_send (t_arr, rows, send_no), pl_radio_stage at t,
+ * sim_frame_batch, t0 = t and t += frame_time, pl_vision_observe of every field's ball
+ * and robots at the new t (the draws in the vision's buffers), pl_vision_poll at t.
+ * Returns 0 (out[0] kicks, out[1] rounds polled); before doing anything, 4 when a vision
+ * ring is full, else pl_radio_send's mask of full radio rings (grow and call again); -2 when a corrupted frame arrived (the caller's queue must not hold any: frames
+ * are corrupted only with bit errors, which take the step-by-step path).
+ */
+int32_t pl_core_step(const pl_core *c);
+
 #endif /* ENVS_PIPELINE_H */
