@@ -280,7 +280,7 @@ class RadioChannel:
 class BatchRadio:
     """``n_channels`` independent channels with :class:`RadioChannel`'s model, drawn together.
 
-    The batched core (:class:`envs.batch.BatchCore`) puts one frame per channel on the air
+    The core (:class:`envs.core.Core`) puts one frame per channel on the air
     per command frame; this class draws, for all of them at once, what :meth:`RadioChannel.
     transmit` draws for one: whether the frame is lost, its bit flips (the Gilbert–Elliott
     chain of each channel; only when the config has bit errors, channel by channel) and its

@@ -1,6 +1,6 @@
 /*
  * One command frame of the simulator in one call (C99). See frame.h, envs/core.py (the
- * Python reference loop, SimCore._frame_python) and envs/ball.py (BallPhysics, whose
+ * Python reference loop, FieldPhysics.frame_python in envs/physics.py) and envs/ball.py (BallPhysics, whose
  * pre_step / dribble / sensor / kick_from_robot are ported here expression by expression).
  *
  * No allocation, no global state; MuJoCo is called through its public API only.

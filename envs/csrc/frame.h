@@ -1,9 +1,9 @@
 /*
  * One 1/60 s command frame of the simulator in one call (C99): the physics-step loop of
- * envs.core.SimCore with the firmware (firmware_model/csrc/firmware.c), the ball sensor,
+ * envs.core.Core (envs/physics.py) with the firmware (firmware_model/csrc/firmware.c), the ball sensor,
  * the kicker's effect on the ball, the ball model (envs/ball.py) and the dribbler.
  *
- * Mirrors the Python reference backend (SimCore(backend="python"), envs/ball.py): the same
+ * Mirrors the Python reference backend (Core(backend="python"): FieldPhysics.frame_python, envs/ball.py): the same
  * operations in the same order, compiled without contraction (-ffp-contract=off), so that
  * both backends give the same bits. The structs are mirrored by ctypes in
  * envs/_frame_native.py; sim_*_size() let Python check the layout at load time.

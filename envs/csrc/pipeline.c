@@ -1,6 +1,6 @@
 /*
  * The host-side pipeline of the batched core (C99). See pipeline.h, envs/vision_batch.py
- * (BatchVision's NumPy backend: observe, poll, _round) and envs/batch.py (BatchCore's
+ * (BatchVision's NumPy backend: observe, poll, _round) and envs/radio_queue.py (RadioQueue's
  * _send_numpy / _stage_numpy), which are ported here expression by expression.
  */
 #include "pipeline.h"

@@ -1,11 +1,12 @@
 /*
- * The host-side pipeline of the batched core in C (C99): the vision capture and poll of
- * envs.vision_batch.BatchVision and the radio queue of envs.batch.BatchCore (_send /
- * _stage). Compiled into the frame library (envs/_frame_native.py), mirrored there by
- * ctypes; pl_*_size() let Python check the layout at load time.
+ * The host-side pipeline of the core in C (C99): the vision capture and poll of
+ * envs.vision_batch.BatchVision, the radio queue of envs.radio_queue.RadioQueue (send /
+ * stage) and one whole frame of every field of envs.core.Core (pl_core_step). Compiled
+ * into the frame library (envs/_frame_native.py), mirrored there by ctypes; pl_*_size()
+ * let Python check the layout at load time.
  *
  * Mirrors the NumPy reference implementations (BatchVision(backend="numpy"),
- * BatchCore(backend="numpy")) operation by operation, compiled without contraction
+ * Core(backend="python")) operation by operation, compiled without contraction
  * (-ffp-contract=off), so that both give the same bits. The random numbers are NumPy's:
  * Python draws them into the buffers named below before each call.
  *
@@ -90,7 +91,7 @@ int32_t pl_vision_poll(const pl_vision *s, int32_t m, const int64_t *fields,
 
 /* ------------------------------------------------------------------ radio queue */
 
-/* BatchCore's frames in flight: per team code (0 blue, 1 yellow) a ring of q slots per
+/* RadioQueue's frames in flight: per team code (0 blue, 1 yellow) a ring of q slots per
  * field. */
 typedef struct {
     int32_t n_fields;
@@ -115,7 +116,7 @@ typedef struct {
 size_t pl_radio_size(void);
 
 /*
- * BatchCore._send after BatchRadio.transmit: the frame of each selected field and team j
+ * RadioQueue.send after BatchRadio.transmit: the frame of each selected field and team j
  * (t_arr[r * n_teams + j] its arrival, inf: lost) into the first free slot of its ring
  * with order send_no, payload rows[r, team rows] and bad = 0; slot_out[r * n_teams + j] the
  * slot (-1: lost); every selected field's sequence of every team advanced (mod 2^16).
@@ -127,7 +128,7 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
                       int32_t *slot_out);
 
 /*
- * BatchCore._stage: per selected field (time t[field]), the delivery step (deliver[r], -1:
+ * RadioQueue.stage: per selected field (time t[field]), the delivery step (deliver[r], -1:
  * after the frame; post[r] = deliver[r] < 0) and delivery time t_del[r]; its command rows
  * zeroed, then per team the latest clean arrival (ties: the later send) staged, arrivals
  * counted in accepted and their slots freed. A team whose arrivals include a corrupted

@@ -210,3 +210,20 @@ def test_reset_of_a_subset_leaves_the_other_fields_alone() -> None:
         np.testing.assert_array_equal(a.qpos[i], b.qpos[i])
     assert a.frame.tolist() == [5, 0, 5] and a.t[1] == pytest.approx(4 * a.frame_dt)
     assert not a.touches[1].any()
+
+
+@needs_c
+def test_one_call_frame_grows_the_radio_rings_like_the_reference() -> None:
+    """Frames several frames in flight (no bit errors: the C backend's one-call frame):
+    the rings grow from their 4 slots, and the run is the reference's."""
+    import dataclasses
+
+    radio = dataclasses.replace(radio_preset("rc2021"), latency_ms=90.0, jitter_ms=30.0)
+    cfg = SimConfig(n_blue=1, n_yellow=1, radio=radio)
+    (a, la), (b, lb) = _run("python", cfg, 3, 60), _run("c", cfg, 3, 60)
+    assert b._fast is not None
+    q = b.radio_queue
+    assert max(q._arrival[t].shape[1] for t in q._teams) > 4
+    _assert_same(la, lb)
+    for name in ("sent", "lost"):
+        np.testing.assert_array_equal(getattr(a.radio, name), getattr(b.radio, name))
