@@ -227,3 +227,18 @@ def test_one_call_frame_grows_the_radio_rings_like_the_reference() -> None:
     _assert_same(la, lb)
     for name in ("sent", "lost"):
         np.testing.assert_array_equal(getattr(a.radio, name), getattr(b.radio, name))
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])
+def test_warnings_are_summed_over_fields_and_cleared_by_reset(backend: str) -> None:
+    core = Core(SimConfig(**QUIET), 2, backend=backend)
+    core.reset([0, 1], np.zeros((2, 1, 3)), np.ones((2, 2)))
+    rows = np.zeros((2, 1, 8), np.int32)
+    rows[..., 0] = 1
+    core.step(rows)
+    assert core.warnings() == {}
+    core.fields[1].data.qvel[0] = np.nan  # MuJoCo resets the field's data and warns
+    core.step(rows)
+    assert core.warnings() == {"mjWARN_BADQVEL": 1}
+    core.reset([1], np.zeros((1, 1, 3)), np.ones((1, 2)))
+    assert core.warnings() == {}
