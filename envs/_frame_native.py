@@ -162,6 +162,7 @@ class SimContext(ctypes.Structure):
         ("touched", _ptr),
         ("touch_order", _ptr),
         ("n_touch", _ptr),
+        ("last_touch", _ptr),
     ]
 
 

@@ -212,9 +212,10 @@ class SimCore:
                 np.zeros(n, dtype=np.uint8),
                 np.zeros(n, dtype=np.int32),
                 np.zeros(1, dtype=np.int32),
+                np.zeros(1, dtype=np.int32),
             )
             ctx.ball_geom = int(self.world.ball_geom_id)
-            ctx.geom_robot, ctx.touched, ctx.touch_order, ctx.n_touch = (
+            ctx.geom_robot, ctx.touched, ctx.touch_order, ctx.n_touch, ctx.last_touch = (
                 a.ctypes.data for a in self._touch_buffers
             )
             self._c_frame = functools.partial(self._lib.sim_frame, ctypes.addressof(ctx))
@@ -562,6 +563,9 @@ class Core:
         t: (K,) simulated time of each field since its reset.
         frame: (K,) frames stepped since each field's reset (warm-up excluded).
         kicked: (K,) bool, some kick hit the ball in the last :meth:`step`.
+        last_touch: (K,) int32, the robot of the last frame's last touch (its last
+            ball-robot contact, or the last robot that kicked without a contact), -1: none
+            (what ``BallTouches.frame(...)[-1]`` of :mod:`envs.ssl_soccer_v0` gives).
         kicks: the last step's kicks, ``(field, robot, t, speed, chip)``; ``t`` is the
             start of the physics step in which the kicker fired.
         qpos, qvel: (K, nq) / (K, nv) every field's state after the last frame (read only).
@@ -608,12 +612,18 @@ class Core:
         self._touched = np.zeros((k, n), dtype=np.uint8)
         self._order = np.zeros((k, n), dtype=np.int32)
         self._n_touch = np.zeros(k, dtype=np.int32)
+        self.last_touch = np.full(k, -1, dtype=np.int32)
         self.fields = [
             FieldPhysics(
                 cfg,
                 world,
                 self.commands[i],
-                (self._touched[i], self._order[i], self._n_touch[i : i + 1]),
+                (
+                    self._touched[i],
+                    self._order[i],
+                    self._n_touch[i : i + 1],
+                    self.last_touch[i : i + 1],
+                ),
                 lib is not None,
             )
             for i in range(k)
@@ -759,6 +769,7 @@ class Core:
         self.frame[idx] = 0
         self._touched[idx] = 0
         self._n_touch[idx] = 0
+        self.last_touch[idx] = -1
         self._started[idx] = True
 
     def _randomize_pipeline(self, idx: np.ndarray) -> None:

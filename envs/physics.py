@@ -98,8 +98,8 @@ class FieldPhysics:
         config: the field's configuration.
         world: the compiled world of ``config`` (shared; its ``MjModel`` is read only).
         command: (n, 8) int32 command rows, the firmware's command buffer.
-        touches: (n,) uint8, (n,) int32, (1,) int32 views: the touch flags, the touch
-            order and its length, written by every frame.
+        touches: (n,) uint8, (n,) int32, (1,) int32, (1,) int32 views: the touch flags,
+            the touch order, its length and the last touch, written by every frame.
         native: build the C context.
     """
 
@@ -112,7 +112,7 @@ class FieldPhysics:
         native: bool,
     ) -> None:
         self._command = command
-        self._touched, self._order, self._n_touch = touches
+        self._touched, self._order, self._n_touch, self._last = touches
         self._native = native
         self.build(config, world)
 
@@ -156,6 +156,7 @@ class FieldPhysics:
             ctx.touched = self._touched.ctypes.data
             ctx.touch_order = self._order.ctypes.data
             ctx.n_touch = self._n_touch.ctypes.data
+            ctx.last_touch = self._last.ctypes.data
 
     def reset(
         self,
@@ -231,6 +232,7 @@ class FieldPhysics:
                 continue
             if r >= 0:
                 self._touch(r)
+                self._last[0] = r
 
     def frame_python(self, deliver_step: int, post_receive: bool) -> int:
         """The reference frame loop (``sim_frame`` + the post-frame receive of
@@ -247,6 +249,7 @@ class FieldPhysics:
         full = self._dribble_full
         self._touched[:] = 0
         self._n_touch[0] = 0
+        self._last[0] = -1
         n_kicks = 0
         for k in range(self.steps):
             if k == deliver_step:
@@ -273,6 +276,8 @@ class FieldPhysics:
                         ball.dribble(d, i, dribble[i] / full)
             step2(m, d)
         for e in self.kick_buffer[:n_kicks]:  # kicks count as touches, after the contacts
+            if not self._touched[e.robot]:
+                self._last[0] = e.robot
             self._touch(e.robot)
         if post_receive:
             fw.receive_staged()

@@ -236,7 +236,10 @@ static void scan_contacts(const sim_context *c, const mjData *d) {
         } else {
             continue;
         }
-        if (r >= 0) touch(c, r);
+        if (r >= 0) {
+            touch(c, r);
+            *c->last_touch = r;
+        }
     }
 }
 
@@ -252,6 +255,7 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     int32_t n_kicks = 0;
     for (int32_t i = 0; i < n; ++i) c->touched[i] = 0;
     *c->n_touch = 0;
+    *c->last_touch = -1;
     for (int32_t k = 0; k < p->steps; ++k) {
         if (k == deliver_step) fw_receive(fp, fb);
         mj_step1(m, d);
@@ -284,7 +288,11 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
         }
         mj_step2(m, d);
     }
-    for (int32_t j = 0; j < n_kicks; ++j) touch(c, c->kicks[j].robot); /* kicks are touches */
+    for (int32_t j = 0; j < n_kicks; ++j) { /* kicks are touches */
+        const int32_t r = c->kicks[j].robot;
+        if (!c->touched[r]) *c->last_touch = r;
+        touch(c, r);
+    }
     return n_kicks;
 }
 

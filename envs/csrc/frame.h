@@ -89,6 +89,7 @@ typedef struct {
     uint8_t *touched;               /* (n_robots,) the robot touched the ball this frame */
     int32_t *touch_order;           /* (n_robots,) robots in order of first touch */
     int32_t *n_touch;               /* (1,) entries of touch_order */
+    int32_t *last_touch;            /* (1,) the robot of the frame's last touch, -1: none */
 } sim_context;
 
 size_t sim_params_size(void);
@@ -105,7 +106,8 @@ int sim_header_version(void);
  * ball-robot contacts of d->contact recorded as touches, the ball sensor of every robot
  * (while some kicker is armed), fw_step, the kicks that hit the ball, the ball model's
  * pre-step, the dribblers, mj_step2. After the steps, the robots that kicked the ball
- * without a contact are appended to the touches (in kick order).
+ * without a contact are appended to the touches (in kick order). last_touch is the robot of
+ * the frame's last ball-robot contact, or the last such kicker.
  *
  * Returns the number of kick events written to c->kicks (at most c->max_kicks).
  */

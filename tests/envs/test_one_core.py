@@ -70,7 +70,7 @@ def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[Core, list]
         w = core.world_state()
         log.append(
             (core.qpos.copy(), core.qvel.copy(), w.robots, w.ball, core.touches.copy(),
-             core.touch_order, list(core.kicks), core.t.copy())
+             core.touch_order, core.last_touch.copy(), list(core.kicks), core.t.copy())
         )  # fmt: skip
     return core, log
 
@@ -188,7 +188,11 @@ def test_a_kick_is_a_touch_and_the_kicked_ball_touches_the_next_robot(backend: s
             frames.setdefault(robot, []).append(frame)
         for r in core.touch_order[0]:
             frames.setdefault(10 + r, []).append(frame)
+        order = core.touch_order[0]
+        assert core.last_touch[0] == (order[-1] if len(order) == 1 else core.last_touch[0])
+        assert (core.last_touch[0] >= 0) == bool(order)
     assert len(frames[0]) == 1  # one kick, by robot 0
+    assert core.last_touch[0] in (-1, 1)
     assert frames[10] == frames[0]  # its frame's only touch
     assert min(frames[11]) > frames[0][0]  # the kicked ball reached robot 1 later
 
