@@ -1,6 +1,6 @@
 /*
  * One command frame of the simulator in one call (C99). See frame.h, envs/core.py (the
- * Python reference loop, SimCore._frame_python) and envs/ball.py (BallPhysics, whose
+ * Python reference loop, FieldPhysics.frame_python in envs/physics.py) and envs/ball.py (BallPhysics, whose
  * pre_step / dribble / sensor / kick_from_robot are ported here expression by expression).
  *
  * No allocation, no global state; MuJoCo is called through its public API only.
@@ -216,6 +216,33 @@ static void ball_dribble(const sim_params *p, sim_ball *st, const mjtNum *qp, co
     st->held[st->n_held++] = k; /* k < n_robots <= SIM_MAX_ROBOTS: there is room */
 }
 
+/* Robot r touched the ball: recorded once per frame, in order of first touch. */
+static void touch(const sim_context *c, int32_t r) {
+    if (c->touched[r]) return;
+    c->touched[r] = 1;
+    c->touch_order[(*c->n_touch)++] = r;
+}
+
+/* FieldPhysics._scan_contacts: this step's ball-robot contacts. */
+static void scan_contacts(const sim_context *c, const mjData *d) {
+    const int32_t bg = c->ball_geom;
+    for (int i = 0; i < d->ncon; ++i) {
+        const int g1 = d->contact[i].geom[0], g2 = d->contact[i].geom[1];
+        int32_t r;
+        if (g1 == bg) {
+            r = c->geom_robot[g2];
+        } else if (g2 == bg) {
+            r = c->geom_robot[g1];
+        } else {
+            continue;
+        }
+        if (r >= 0) {
+            touch(c, r);
+            *c->last_touch = r;
+        }
+    }
+}
+
 int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     const mjModel *m = c->m;
     mjData *d = c->d;
@@ -226,9 +253,13 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
     uint8_t *sensor = c->ball_sensor;
     const int32_t n = p->n_robots;
     int32_t n_kicks = 0;
+    for (int32_t i = 0; i < n; ++i) c->touched[i] = 0;
+    *c->n_touch = 0;
+    *c->last_touch = -1;
     for (int32_t k = 0; k < p->steps; ++k) {
         if (k == deliver_step) fw_receive(fp, fb);
         mj_step1(m, d);
+        scan_contacts(c, d);
         mjtNum *qp = d->qpos, *qv = d->qvel, *xf = d->xfrc_applied;
         int armed = 0;
         for (int32_t i = 0; i < n; ++i) armed |= fb->armed[i];
@@ -256,6 +287,11 @@ int32_t sim_frame(const sim_context *c, int32_t deliver_step) {
             if (drib > 0.0) ball_dribble(p, st, qp, qv, xf, i, drib);
         }
         mj_step2(m, d);
+    }
+    for (int32_t j = 0; j < n_kicks; ++j) { /* kicks are touches */
+        const int32_t r = c->kicks[j].robot;
+        if (!c->touched[r]) *c->last_touch = r;
+        touch(c, r);
     }
     return n_kicks;
 }

@@ -1,9 +1,9 @@
 /*
  * One 1/60 s command frame of the simulator in one call (C99): the physics-step loop of
- * envs.core.SimCore with the firmware (firmware_model/csrc/firmware.c), the ball sensor,
+ * envs.core.Core (envs/physics.py) with the firmware (firmware_model/csrc/firmware.c), the ball sensor,
  * the kicker's effect on the ball, the ball model (envs/ball.py) and the dribbler.
  *
- * Mirrors the Python reference backend (SimCore(backend="python"), envs/ball.py): the same
+ * Mirrors the Python reference backend (Core(backend="python"): FieldPhysics.frame_python, envs/ball.py): the same
  * operations in the same order, compiled without contraction (-ffp-contract=off), so that
  * both backends give the same bits. The structs are mirrored by ctypes in
  * envs/_frame_native.py; sim_*_size() let Python check the layout at load time.
@@ -84,7 +84,12 @@ typedef struct {
     uint8_t *ball_sensor;           /* the same array as fw_b->ball_sensor, writable */
     sim_kick *kicks;                /* room for max_kicks events */
     int32_t max_kicks;
-    int32_t pad_;
+    int32_t ball_geom;              /* the ball's collision geom id */
+    const int32_t *geom_robot;      /* (ngeom,) robot index of each geom, -1: none */
+    uint8_t *touched;               /* (n_robots,) the robot touched the ball this frame */
+    int32_t *touch_order;           /* (n_robots,) robots in order of first touch */
+    int32_t *n_touch;               /* (1,) entries of touch_order */
+    int32_t *last_touch;            /* (1,) the robot of the frame's last touch, -1: none */
 } sim_context;
 
 size_t sim_params_size(void);
@@ -97,16 +102,19 @@ int sim_header_version(void);
 
 /*
  * One frame of c->p->steps physics steps. For each step k: fw_receive if k == deliver_step
- * (the command buffer was filled before the call; -1: no delivery), mj_step1, the ball
- * sensor of every robot (while some kicker is armed), fw_step, the kicks that hit the ball,
- * the ball model's pre-step, the dribblers, mj_step2.
+ * (the command buffer was filled before the call; -1: no delivery), mj_step1, the
+ * ball-robot contacts of d->contact recorded as touches, the ball sensor of every robot
+ * (while some kicker is armed), fw_step, the kicks that hit the ball, the ball model's
+ * pre-step, the dribblers, mj_step2. After the steps, the robots that kicked the ball
+ * without a contact are appended to the touches (in kick order). last_touch is the robot of
+ * the frame's last ball-robot contact, or the last such kicker.
  *
  * Returns the number of kick events written to c->kicks (at most c->max_kicks).
  */
 int32_t sim_frame(const sim_context *c, int32_t deliver_step);
 
 /*
- * Frames of n fields in one call (envs.batch.BatchCore): for each field i,
+ * Frames of n fields in one call (envs.core.Core): for each field i,
  * n_kicks[i] = sim_frame(ctx[i], deliver[i]), then fw_receive on its firmware where
  * post_receive[i] (the frame's commands arrived after its last step started, or none did:
  * the command buffer holds what arrived, or no valid command), then its qpos and qvel are

@@ -1,11 +1,12 @@
 /*
- * The host-side pipeline of the batched core in C (C99): the vision capture and poll of
- * envs.vision_batch.BatchVision and the radio queue of envs.batch.BatchCore (_send /
- * _stage). Compiled into the frame library (envs/_frame_native.py), mirrored there by
- * ctypes; pl_*_size() let Python check the layout at load time.
+ * The host-side pipeline of the core in C (C99): the vision capture and poll of
+ * envs.vision_batch.BatchVision, the radio queue of envs.radio_queue.RadioQueue (send /
+ * stage) and one whole frame of every field of envs.core.Core (pl_core_step). Compiled
+ * into the frame library (envs/_frame_native.py), mirrored there by ctypes; pl_*_size()
+ * let Python check the layout at load time.
  *
  * Mirrors the NumPy reference implementations (BatchVision(backend="numpy"),
- * BatchCore(backend="numpy")) operation by operation, compiled without contraction
+ * Core(backend="python")) operation by operation, compiled without contraction
  * (-ffp-contract=off), so that both give the same bits. The random numbers are NumPy's:
  * Python draws them into the buffers named below before each call.
  *
@@ -90,7 +91,7 @@ int32_t pl_vision_poll(const pl_vision *s, int32_t m, const int64_t *fields,
 
 /* ------------------------------------------------------------------ radio queue */
 
-/* BatchCore's frames in flight: per team code (0 blue, 1 yellow) a ring of q slots per
+/* RadioQueue's frames in flight: per team code (0 blue, 1 yellow) a ring of q slots per
  * field. */
 typedef struct {
     int32_t n_fields;
@@ -115,7 +116,7 @@ typedef struct {
 size_t pl_radio_size(void);
 
 /*
- * BatchCore._send after BatchRadio.transmit: the frame of each selected field and team j
+ * RadioQueue.send after BatchRadio.transmit: the frame of each selected field and team j
  * (t_arr[r * n_teams + j] its arrival, inf: lost) into the first free slot of its ring
  * with order send_no, payload rows[r, team rows] and bad = 0; slot_out[r * n_teams + j] the
  * slot (-1: lost); every selected field's sequence of every team advanced (mod 2^16).
@@ -127,7 +128,7 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
                       int32_t *slot_out);
 
 /*
- * BatchCore._stage: per selected field (time t[field]), the delivery step (deliver[r], -1:
+ * RadioQueue.stage: per selected field (time t[field]), the delivery step (deliver[r], -1:
  * after the frame; post[r] = deliver[r] < 0) and delivery time t_del[r]; its command rows
  * zeroed, then per team the latest clean arrival (ties: the later send) staged, arrivals
  * counted in accepted and their slots freed. A team whose arrivals include a corrupted
@@ -137,5 +138,45 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
  */
 int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, const double *t,
                        int32_t *deliver, uint8_t *post, double *t_del, int32_t *rare);
+
+/* ------------------------------------------------------------------ one frame */
+
+/* Everything pl_core_step needs for a frame of every field (envs.core.Core's fast path);
+ * the pointers stay valid between frames (Python rebinds what grows). */
+typedef struct {
+    const pl_radio *radio;
+    const pl_vision *vision;
+    const void *const *ctx;                 /* (K,) sim_context pointers (frame.h) */
+    int32_t n_fields;
+    int32_t nq, nv;                         /* qpos / qvel width of every field */
+    int32_t ball_q;                         /* first qpos address of the ball */
+    double frame_time;                      /* steps * dt */
+    int64_t send_no;                        /* this frame's send counter */
+    const double *t_arr;                    /* (K * n_teams,) radio arrivals, inf: lost */
+    const int32_t *rows;                    /* (K, n, 8) this frame's command rows */
+    double *t;                              /* (K,) field times: read, then advanced */
+    double *t0;                             /* (K,) out: the times before the frame */
+    int32_t *slot_out;                      /* (K, n_teams) send scratch */
+    int32_t *deliver;                       /* (K,) stage scratch */
+    uint8_t *post;                          /* (K,) */
+    double *t_del;                          /* (K,) */
+    int32_t *rare;                          /* (2K, 2) */
+    int32_t *n_kicks;                       /* (K,) out: kicks per field */
+    uint8_t *kicked;                        /* (K,) out: n_kicks > 0 */
+    double *qpos, *qvel;                    /* (K, nq), (K, nv) out */
+    int32_t *out;                           /* (2,) out: total kicks, vision rounds */
+} pl_core;
+
+size_t pl_core_size(void);
+
+/*
+ * One frame of every field: pl_radio_send (t_arr, rows, send_no), pl_radio_stage at t,
+ * sim_frame_batch, t0 = t and t += frame_time, pl_vision_observe of every field's ball
+ * and robots at the new t (the draws in the vision's buffers), pl_vision_poll at t.
+ * Returns 0 (out[0] kicks, out[1] rounds polled); before doing anything, 4 when a vision
+ * ring is full, else pl_radio_send's mask of full radio rings (grow and call again); -2 when a corrupted frame arrived (the caller's queue must not hold any: frames
+ * are corrupted only with bit errors, which take the step-by-step path).
+ */
+int32_t pl_core_step(const pl_core *c);
 
 #endif /* ENVS_PIPELINE_H */
