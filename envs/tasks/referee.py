@@ -5,8 +5,7 @@ which are rare and run per restarted field:
 
 * :func:`ball_status` (one ball) and :func:`ball_status_codes` (K balls, as small ints
   indexing :data:`STATUS`): in play, goal (+x / -x), over a touch line, over a goal line;
-* :func:`frame_touches`: which robots touched the ball during the last frame (the one
-  place that knows how touches are found; see its docstring for the swap to the core's
+* :func:`frame_touches`: which robots touched the ball during the last frame (the core's
   per-physics-step record);
 * :func:`restart_placement`, :func:`touch_line_crossing`, :func:`restart_clearance`: where
   the ball goes after it left the field, to whom, and which robots must make room.
@@ -19,7 +18,7 @@ import math
 import numpy as np
 
 from envs.field_config import FieldConfig
-from host.world import BLUE, YELLOW, BatchWorldArrays
+from host.world import BLUE, YELLOW
 
 __all__ = [
     "BALL_IN_PLAY",
@@ -30,7 +29,6 @@ __all__ = [
     "OVER_TOUCH_LINE",
     "RESTART_BALL_GAP_M",
     "STATUS",
-    "TouchInference",
     "ball_status",
     "ball_status_codes",
     "frame_touches",
@@ -55,12 +53,6 @@ STATUS = np.array(
 
 RESTART_BALL_GAP_M = 0.01
 """At a restart, the awarded team's robots keep at least this gap between hull and ball."""
-
-_SCAN_SLACK_M = 0.05
-"""A field's end-of-frame contacts are scanned when some robot's hull is within this gap of
-the ball plus one physics step of travel of the ball and of a 6 m/s robot: a ball-robot
-contact then always passes the test, so the scan skips only fields that have none."""
-
 
 # ---------------------------------------------------------------------------------- status
 
@@ -95,121 +87,18 @@ def ball_status_codes(ball: np.ndarray, field: FieldConfig, ball_radius_m: float
 # ---------------------------------------------------------------------------------- touches
 
 
-class TouchInference:
-    """Constants of the per-frame touch inference (:func:`frame_touches`).
-
-    Args:
-        speed_tol_m_s: speed changes below this are not impacts.
-        turn_tol_rad: direction changes below this are not impacts.
-        reach_m: hull-to-ball gap within which a robot can have caused an impact.
-    """
-
-    def __init__(
-        self, speed_tol_m_s: float = 0.02, turn_tol_rad: float = 0.05, reach_m: float = 0.02
-    ) -> None:
-        self.speed_tol_m_s = speed_tol_m_s
-        self.cos_turn = math.cos(turn_tol_rad)
-        self.reach_m = reach_m
-        self._geom_maps: dict[int, tuple[int, np.ndarray, object]] = {}
-
-    def geom_map(self, core, i: int) -> tuple[int, np.ndarray]:
-        """Field ``i``'s ball geom and geom -> robot row map (-1: not a robot)."""
-        world = core.fields[i].world
-        hit = self._geom_maps.get(id(world))
-        if hit is None or hit[2] is not world:
-            geom_robot = np.full(world.model.ngeom, -1, dtype=np.int64)
-            geom_robot[world.robot_geom_id] = np.arange(world.n_robots)
-            hit = (int(world.ball_geom_id), geom_robot, world)
-            self._geom_maps[id(world)] = hit
-        return hit[0], hit[1]
-
-
-def frame_touches(
-    core,
-    truth: BatchWorldArrays,
-    prev_ball: np.ndarray,
-    dist: np.ndarray,
-    hull_m: float,
-    slide: np.ndarray,
-    ground: np.ndarray,
-    inference: TouchInference,
-) -> tuple[np.ndarray, np.ndarray]:
+def frame_touches(core) -> tuple[np.ndarray, np.ndarray]:
     """Which robots touched the ball during the frame just stepped, on every field.
 
-    **The one place touches are found** (swap point for the lead): today the frame loop
-    exposes only the end-of-frame state, so touches are inferred per frame: the contacts
-    present at the end of the frame (a held or pushed ball), an impact inferred from the
-    ball's velocity (a speed gain, a turn beyond ``turn_tol_rad`` or a loss beyond a frame
-    of sliding deceleration, with both frames' ball on the ground, within ``reach_m`` + a
-    frame's travel of the nearest hull: that robot), then the frame's kicks. Once the core
-    records ``core.touches`` (K, n) and ``core.touch_order`` per physics step, this body
-    becomes ``touched = core.touches``, ``last[i] = core.touch_order[i][-1]`` (or -1).
-
-    Args:
-        core: the core just stepped (``fields[i].data`` contacts, ``kicks``, ``dt``).
-        truth: its ground truth now; ``prev_ball`` (K, 6) the truth's ball a frame ago.
-        dist: (K, n) robot-to-ball distances in ``truth``.
-        hull_m: robot radius + ball radius.
-        slide, ground: (K,) a frame of sliding deceleration, resting height + tolerance.
+    The frame loop records them itself at every physics step (C and Python alike:
+    :attr:`envs.core.Core.touches`, :attr:`~envs.core.Core.last_touch`): every ball-robot
+    contact after ``mj_step1``, then the robots whose kick hit the ball.
 
     Returns:
-        ``(touched, last)``: (K, n) bool, and (K,) the last robot to touch it this frame
-        (the order: contacts, impact, kicks), -1 where none did.
+        ``(touched, last)``: (K, n) bool, and (K,) the last robot to touch it this frame,
+        -1 where none did.
     """
-    k, n = dist.shape
-    ball = truth.ball
-    gap = dist - hull_m
-    k_near = gap.argmin(axis=1)
-    g_near = gap[np.arange(k), k_near]
-    v0x, v0y, v1x, v1y = prev_ball[:, 3], prev_ball[:, 4], ball[:, 3], ball[:, 4]
-    s0 = np.hypot(v0x, v0y)
-    s1 = np.hypot(v1x, v1y)
-    tol = inference.speed_tol_m_s
-    hit = (s1 > s0 + tol) | (s0 - s1 > slide + tol)
-    turn = ~hit & (s0 > tol) & (s1 > tol)
-    if turn.any():
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cos = (v0x * v1x + v0y * v1y) / (s0 * s1)
-        hit |= turn & (cos < inference.cos_turn)
-    hit &= (prev_ball[:, 2] <= ground) & (ball[:, 2] <= ground)
-    impact = np.where(
-        hit & (g_near <= inference.reach_m + np.maximum(s0, s1) * core.frame_dt), k_near, -1
-    )
-    near = np.flatnonzero(g_near <= _SCAN_SLACK_M + (s1 + 6.0) * core.dt)
-    contact = [i for i in near.tolist() if core.fields[i].data.ncon]
-    touched = np.zeros((k, n), dtype=bool)
-    last = np.full(k, -1, dtype=np.int64)
-    rare = set(contact) | set(np.flatnonzero(impact >= 0).tolist())
-    kicks: dict[int, list[int]] = {}
-    if core.kicked.any():
-        for kick in core.kicks:
-            kicks.setdefault(kick[0], []).append(kick[1])
-        rare |= set(kicks)
-    for i in sorted(rare):
-        rows = _contact_rows(core, i, inference) if i in contact else []
-        for robot in (int(impact[i]), *kicks.get(i, ())):
-            if robot >= 0 and robot not in rows:
-                rows.append(robot)
-        if rows:
-            last[i] = rows[-1]
-            touched[i, rows] = True
-    return touched, last
-
-
-def _contact_rows(core, i: int, inference: TouchInference) -> list[int]:
-    """Robot rows in field ``i``'s ball contacts now, in contact order (no repeat of the
-    previous entry)."""
-    bg, geom_robot = inference.geom_map(core, i)
-    g = core.fields[i].data.contact.geom
-    r = np.where(
-        g[:, 0] == bg, geom_robot[g[:, 1]], np.where(g[:, 1] == bg, geom_robot[g[:, 0]], -1)
-    )
-    r = r[r >= 0]
-    if not r.size:
-        return []
-    keep = np.ones(r.size, dtype=bool)
-    keep[1:] = r[1:] != r[:-1]
-    return r[keep].tolist()
+    return core.touches, core.last_touch
 
 
 # ---------------------------------------------------------------------------------- restarts

@@ -173,14 +173,10 @@ class SoccerTask:
         self.receiver_agents = self.agent_rows == 0  # agents whose target is the receiver
         self.receivers = self.is_blue.copy()
         self.receivers[0] = False
-        self.hull = self.robot_radius + self.ball_radius
-        self.inference = R.TouchInference()
         self.ones = np.ones((k, n))
         self.zeros = np.zeros((k, n))  # a term's value when nothing happened (never written)
         self.teams = np.array([*TEAMS, ""], dtype=object)  # award -> name, [-1] -> ""
         self.rngs: list[np.random.Generator] = []
-        self.slide = np.zeros(k)  # per field: a frame of sliding deceleration
-        self.ground = np.zeros(k)  # per field: resting height + tolerance
         self.frames = np.zeros(k, dtype=np.int64)
         self.score = np.zeros((k, 2), dtype=np.int64)
         self.last_touch = np.full(k, -1, dtype=np.int64)
@@ -300,12 +296,8 @@ class SoccerTask:
         poses = np.array([lay.robot_poses for lay in layouts])
         balls = np.array([lay.ball_pos for lay in layouts], dtype=np.float64)
         self.core.reset(idx, poses, balls, rngs=[self.rngs[i] for i in fields])
-        dt = self.core.frame_dt
-        for i in fields:
-            ball_cfg = self.core.field_config(i).ball
-            self.slide[i] = ball_cfg.slide_deceleration_m_s2 * dt
-            self.ground[i] = ball_cfg.radius_m + ball_cfg.ground_tolerance_m
-            if self.priors is not None and self.per_field_priors:
+        if self.priors is not None and self.per_field_priors:
+            for i in fields:
                 reset_prior(self.priors[i], None)
         self.ball_start[idx] = balls.reshape(-1, 2)
         self.frames[idx] = 0
@@ -397,16 +389,7 @@ class SoccerTask:
     def judge(self, truth: BatchWorldArrays) -> tuple[dict, dict]:
         """Touches, referee, reward terms and restarts of the frame just stepped."""
         dist = self.distances(truth)
-        touched, last = R.frame_touches(
-            self.core,
-            truth,
-            self.prev_ball,
-            dist,
-            self.hull,
-            self.slide,
-            self.ground,
-            self.inference,
-        )
+        touched, last = R.frame_touches(self.core)
         self.last_touch = np.where(last >= 0, last, self.last_touch)
         if self.scenario == "throw_in":
             ev = self._referee_throw_in(truth, touched)

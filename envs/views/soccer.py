@@ -24,9 +24,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
-from envs.batch import BatchCore, field_generators
 from envs.common import Prior
-from envs.core import SimConfig
+from envs.core import BACKENDS, Core, SimConfig, field_generators
 from envs.tasks.soccer import SoccerTask
 from envs.tasks.soccer_config import SoccerConfig, soccer_config
 from envs.views.soccer_doc import SSL_SOCCER_DOC, VECTOR_DOC
@@ -36,9 +35,6 @@ from host.world import BatchWorldArrays
 
 __all__ = ["SSLSoccerEnv", "SoccerVectorEnv"]
 
-_CORE_BACKENDS = {"auto": "auto", "c": "c", "python": "numpy"}
-"""``backend`` keyword -> BatchCore's host-pipeline backend (Core at integration: identity)."""
-
 
 def _build(
     scenario: str,
@@ -47,14 +43,14 @@ def _build(
     sim_config: SimConfig | None,
     backend: str,
     kwargs: dict[str, Any],
-) -> tuple[SoccerConfig, SimConfig, BatchCore]:
+) -> tuple[SoccerConfig, SimConfig, Core]:
     """The task config from the keywords, the core's config (the config's teams) and core."""
     cfg = soccer_config(scenario, base=config, **kwargs)
-    if backend not in _CORE_BACKENDS:
-        raise ValueError(f"backend must be one of {tuple(_CORE_BACKENDS)}, got {backend!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     base = SimConfig() if sim_config is None else sim_config
     sim = dataclasses.replace(base, n_blue=cfg.n_blue, n_yellow=cfg.n_yellow)
-    core = BatchCore(sim, n_fields, np.random.default_rng(), backend=_CORE_BACKENDS[backend])
+    core = Core(sim, n_fields, np.random.default_rng(), backend=backend)
     return cfg, sim, core
 
 
@@ -431,10 +427,7 @@ class SSLSoccerEnv(_TaskView, ParallelEnv):
         from envs.render import render_topdown
 
         world = None if self._world is None else self._world.field(0)
-        try:
-            return render_topdown(self.core, field=0, width=self.render_width, world=world)
-        except TypeError:  # today's render_topdown takes a SimCore (until the one core lands)
-            return render_topdown(self.core.fields[0], width=self.render_width, world=world)
+        return render_topdown(self.core, field=0, width=self.render_width, world=world)
 
     def close(self) -> None:
         """Drop the episode's references (the core holds no external resources)."""
