@@ -12,17 +12,25 @@ big-endian int64 receive timestamp in ns, int32 message type, int32 payload size
 payload. Vision packets are type :data:`MESSAGE_SSL_VISION_2014` (4), which is what current
 SSL-Vision and the official logs use; type :data:`MESSAGE_SSL_VISION_2010` (2) is the legacy
 format, whose detection messages are identical (only its geometry differs), so the reader
-decodes detections from both.
+decodes detections from both. Gzip-compressed logs (``.log.gz``, recognised by their magic
+bytes) are read and written natively.
+
+Nothing that arrives is trusted: every field of every detection frame is checked where it
+enters (:mod:`host.proto.checks`); a bad datagram or log payload is dropped whole and
+counted by kind, and a log record's size is checked against :data:`MAX_RECORD_BYTES` and
+against what the file holds before anything is allocated.
 """
 
 from __future__ import annotations
 
+import gzip
 import ipaddress
 import math
 import os
 import socket
 import struct
 import time
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, BinaryIO
@@ -31,6 +39,14 @@ import numpy as np
 from google.protobuf.message import DecodeError, EncodeError
 
 from firmware_model.config import GeometryConfig
+from host.proto.checks import (
+    DEFAULT_LIMITS,
+    REJECT_KINDS,
+    VisionDecodeError,
+    VisionLimits,
+    check_frame,
+    check_geometry,
+)
 from host.proto.ssl_vision_detection_pb2 import SSL_DetectionFrame, SSL_DetectionRobot
 from host.proto.ssl_vision_geometry_pb2 import SSL_GeometryData
 from host.proto.ssl_vision_wrapper_pb2 import SSL_WrapperPacket
@@ -49,10 +65,6 @@ M_TO_MM = 1000.0
 MM_TO_M = 1.0 / M_TO_MM
 
 _ROBOT_HEIGHT_MM = GeometryConfig().height_m * M_TO_MM
-
-
-class VisionDecodeError(ValueError):
-    """Bytes that are not a usable SSL-Vision wrapper packet; the message says why."""
 
 
 # ----------------------------------------------------------------------------------------
@@ -134,12 +146,17 @@ def detection_to_wrapper(det: Detection) -> bytes:
         raise ValueError(f"cannot encode detection: {exc}") from exc
 
 
-def parse_wrapper(data: bytes) -> SSL_WrapperPacket:
+def parse_wrapper(data: bytes, limits: VisionLimits = DEFAULT_LIMITS) -> SSL_WrapperPacket:
     """Parse and validate one wrapper datagram.
 
+    The detection frame (if any) is checked by :func:`~host.proto.checks.check_frame` and the
+    geometry (if any) by :func:`~host.proto.checks.check_geometry`: one bad field rejects the
+    whole packet.
+
     Raises:
-        VisionDecodeError: the bytes are not a wrapper packet, lack required fields, or
-            carry neither a detection frame nor geometry.
+        VisionDecodeError: the bytes are not a wrapper packet, lack required fields, carry
+            neither a detection frame nor geometry, or hold an implausible value; its
+            ``kind`` says which (:data:`~host.proto.checks.REJECT_KINDS`).
     """
     packet = SSL_WrapperPacket()
     try:
@@ -150,33 +167,88 @@ def parse_wrapper(data: bytes) -> SSL_WrapperPacket:
         ) from exc
     if not packet.IsInitialized():
         missing = ", ".join(packet.FindInitializationErrors())
-        raise VisionDecodeError(f"SSL_WrapperPacket is missing required fields: {missing}")
-    if not packet.HasField("detection") and not packet.HasField("geometry"):
         raise VisionDecodeError(
-            f"SSL_WrapperPacket ({len(data)} bytes) carries neither detection nor geometry"
+            f"SSL_WrapperPacket is missing required fields: {missing}", "missing_fields"
         )
+    has_detection = packet.HasField("detection")
+    has_geometry = packet.HasField("geometry")
+    if not has_detection and not has_geometry:
+        raise VisionDecodeError(
+            f"SSL_WrapperPacket ({len(data)} bytes) carries neither detection nor geometry",
+            "empty",
+        )
+    if has_detection:
+        check_frame(packet.detection, limits)
+    if has_geometry:
+        check_geometry(packet.geometry, limits)
     return packet
 
 
-def frame_to_detection(frame: SSL_DetectionFrame, t_received: float | None = None) -> Detection:
+def frame_to_detection(
+    frame: SSL_DetectionFrame,
+    t_received: float | None = None,
+    limits: VisionLimits = DEFAULT_LIMITS,
+) -> Detection:
     """Convert a parsed ``SSL_DetectionFrame`` (mm) to a :class:`Detection` (m).
 
     Of several balls the most confident one is kept. Robots without ``robot_id`` are
     dropped (they cannot be tracked); robots without ``orientation`` get a NaN yaw.
 
     Raises:
-        VisionDecodeError: a position or time is not finite.
+        VisionDecodeError: a field fails :func:`~host.proto.checks.check_frame`.
     """
-    if not (math.isfinite(frame.t_capture) and math.isfinite(frame.t_sent)):
-        raise VisionDecodeError("detection frame has a non-finite t_capture or t_sent")
+    check_frame(frame, limits)
+    return _to_detection(frame, t_received)
+
+
+def _robots_from(
+    robots: RepeatedCompositeFieldContainer[SSL_DetectionRobot],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = [
+        (r.robot_id, r.x, r.y, r.orientation if r.HasField("orientation") else math.nan)
+        for r in robots
+        if r.HasField("robot_id")
+    ]
+    if not rows:
+        return (
+            np.zeros(0, dtype=np.int64),
+            np.zeros((0, 2), dtype=np.float64),
+            np.zeros(0, dtype=np.float64),
+        )
+    arr = np.array(rows, dtype=np.float64)
+    return arr[:, 0].astype(np.int64), arr[:, 1:3] * MM_TO_M, arr[:, 3].copy()
+
+
+def wrapper_to_detection(
+    data: bytes, t_received: float | None = None, limits: VisionLimits = DEFAULT_LIMITS
+) -> Detection:
+    """Decode one wrapper datagram into a :class:`Detection` (mm to m).
+
+    Args:
+        data: the datagram.
+        t_received: host receive time to record on the detection.
+        limits: what the frame may hold.
+
+    Raises:
+        VisionDecodeError: malformed bytes, missing required fields, a packet with no
+            detection frame (geometry only), or an implausible value.
+    """
+    packet = parse_wrapper(data, limits)
+    if not packet.HasField("detection"):
+        raise VisionDecodeError(
+            "SSL_WrapperPacket carries no detection frame (geometry only)", "empty"
+        )
+    return _to_detection(packet.detection, t_received)
+
+
+def _to_detection(frame: SSL_DetectionFrame, t_received: float | None) -> Detection:
+    """:func:`frame_to_detection` of a frame :func:`parse_wrapper` has checked."""
     ball_xy = None
     if len(frame.balls) > 0:
         best = max(frame.balls, key=lambda b: b.confidence)
-        if not (math.isfinite(best.x) and math.isfinite(best.y)):
-            raise VisionDecodeError("detection frame has a non-finite ball position")
         ball_xy = np.array((best.x, best.y), dtype=np.float64) * MM_TO_M
-    blue = _robots_from(frame.robots_blue, "blue")
-    yellow = _robots_from(frame.robots_yellow, "yellow")
+    blue = _robots_from(frame.robots_blue)
+    yellow = _robots_from(frame.robots_yellow)
     return Detection(
         t_capture=frame.t_capture,
         t_sent=frame.t_sent,
@@ -193,44 +265,6 @@ def frame_to_detection(frame: SSL_DetectionFrame, t_received: float | None = Non
     )
 
 
-def _robots_from(
-    robots: RepeatedCompositeFieldContainer[SSL_DetectionRobot], team: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    rows = [
-        (r.robot_id, r.x, r.y, r.orientation if r.HasField("orientation") else math.nan)
-        for r in robots
-        if r.HasField("robot_id")
-    ]
-    if not rows:
-        return (
-            np.zeros(0, dtype=np.int64),
-            np.zeros((0, 2), dtype=np.float64),
-            np.zeros(0, dtype=np.float64),
-        )
-    arr = np.array(rows, dtype=np.float64)
-    xy = arr[:, 1:3] * MM_TO_M
-    if not np.isfinite(xy).all():
-        raise VisionDecodeError(f"detection frame has a non-finite {team} robot position")
-    return arr[:, 0].astype(np.int64), xy, arr[:, 3].copy()
-
-
-def wrapper_to_detection(data: bytes, t_received: float | None = None) -> Detection:
-    """Decode one wrapper datagram into a :class:`Detection` (mm to m).
-
-    Args:
-        data: the datagram.
-        t_received: host receive time to record on the detection.
-
-    Raises:
-        VisionDecodeError: malformed bytes, missing required fields, a packet with no
-            detection frame (geometry only), or non-finite values.
-    """
-    packet = parse_wrapper(data)
-    if not packet.HasField("detection"):
-        raise VisionDecodeError("SSL_WrapperPacket carries no detection frame (geometry only)")
-    return frame_to_detection(packet.detection, t_received)
-
-
 # ----------------------------------------------------------------------------------------
 # UDP
 # ----------------------------------------------------------------------------------------
@@ -243,6 +277,17 @@ def _is_multicast(address: str) -> bool:
         return False
 
 
+CLOCK_STEP_S = 1.0
+"""How far a packet's ``t_received - t_sent`` may fall below the receiver's
+``clock_offset_s`` (a sender clock ahead of the ones seen before) before it is rejected."""
+MAX_DELAY_S = 10.0
+"""How far it may lie above (a packet that took this long, or a sender clock behind)."""
+CLOCK_RESYNC_PACKETS = 10
+"""Consecutive packets that agree with each other (within ``CLOCK_STEP_S``) but not with
+``clock_offset_s`` after which the receiver takes their offset as the new one (the sender's
+clock was stepped, or the first packet was the bad one)."""
+
+
 class VisionReceiver:
     """Non-blocking SSL-Vision receiver on a UDP socket.
 
@@ -250,20 +295,27 @@ class VisionReceiver:
     address is bound as a plain unicast socket (e.g. ``"127.0.0.1"`` with ``port=0`` for an
     ephemeral loopback port in tests; the bound port is :attr:`port`).
 
-    :meth:`poll` never raises on bad input: malformed datagrams are counted and dropped.
+    :meth:`poll` never raises on bad input: a bad datagram is dropped whole and counted by
+    kind. Every field is checked (:func:`~host.proto.checks.check_frame`, ``limits``), and
+    the timestamps against the receiver's clock: a packet whose ``t_received - t_sent`` lies
+    more than :data:`CLOCK_STEP_S` below :attr:`clock_offset_s` or more than
+    :data:`MAX_DELAY_S` above it is rejected as "clock", unless :data:`CLOCK_RESYNC_PACKETS`
+    such packets in a row agree with each other, which then set the offset anew.
 
     Attributes:
         received: datagrams received, good or bad.
-        malformed: datagrams rejected (not a wrapper, missing fields, empty, non-finite).
+        malformed: datagrams rejected, of every kind (the sum of :attr:`rejected`).
+        rejected: datagrams rejected per kind (:data:`~host.proto.checks.REJECT_KINDS`).
         detections: detection frames decoded.
         geometry_packets: packets that carried geometry.
         geometry: the latest ``SSL_GeometryData`` received, or None.
         last_error: the reason the latest malformed datagram was rejected.
-        clock_offset_s: the smallest ``t_received - t_sent`` seen so far (None before the
-            first detection): the host clock minus SSL-Vision's clock, plus the smallest
-            network latency. SSL-Vision stamps ``t_capture`` with its own machine's clock;
-            to ask the tracker for "now" on that clock use
+        clock_offset_s: the smallest ``t_received - t_sent`` of the accepted packets (None
+            before the first detection): the host clock minus SSL-Vision's clock, plus the
+            smallest network latency. SSL-Vision stamps ``t_capture`` with its own
+            machine's clock; to ask the tracker for "now" on that clock use
             ``host_time - receiver.clock_offset_s``.
+        clock_resyncs: times the offset was set anew by agreeing packets.
     """
 
     def __init__(
@@ -273,6 +325,7 @@ class VisionReceiver:
         interface: str = "0.0.0.0",
         clock: Callable[[], float] = time.time,
         recv_buffer_bytes: int = 1 << 20,
+        limits: VisionLimits = DEFAULT_LIMITS,
     ) -> None:
         """Open and bind the socket.
 
@@ -282,9 +335,11 @@ class VisionReceiver:
             interface: local interface address used to join the multicast group.
             clock: host clock that stamps ``Detection.t_received``.
             recv_buffer_bytes: requested kernel receive buffer.
+            limits: what a detection frame may hold.
         """
         self.multicast = _is_multicast(address)
         self._clock = clock
+        self.limits = limits
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -306,11 +361,15 @@ class VisionReceiver:
         self.port: int = sock.getsockname()[1]
         self.received = 0
         self.malformed = 0
+        self.rejected: dict[str, int] = dict.fromkeys(REJECT_KINDS, 0)
         self.detections = 0
         self.geometry_packets = 0
         self.geometry: SSL_GeometryData | None = None
         self.last_error: str | None = None
         self.clock_offset_s: float | None = None
+        self.clock_resyncs = 0
+        self._candidate: float | None = None  # offset of the disagreeing packets in a row
+        self._candidate_n = 0
 
     def poll(self, max_packets: int | None = None) -> list[Detection]:
         """Read every datagram waiting on the socket, without blocking.
@@ -332,13 +391,13 @@ class VisionReceiver:
             self.received += 1
             t_rx = self._clock()
             try:
-                packet = parse_wrapper(data)
-                if packet.HasField("detection"):
-                    det = frame_to_detection(packet.detection, t_rx)
-                else:
-                    det = None
+                packet = parse_wrapper(data, self.limits)
+                has_detection = packet.HasField("detection")
+                if has_detection:
+                    self._check_clock(t_rx - packet.detection.t_sent)
             except VisionDecodeError as exc:
                 self.malformed += 1
+                self.rejected[exc.kind] += 1
                 self.last_error = str(exc)
                 continue
             if packet.HasField("geometry"):
@@ -346,13 +405,38 @@ class VisionReceiver:
                 geometry = SSL_GeometryData()
                 geometry.CopyFrom(packet.geometry)
                 self.geometry = geometry
-            if det is not None:
+            if has_detection:
                 self.detections += 1
-                offset = t_rx - det.t_sent
-                if self.clock_offset_s is None or offset < self.clock_offset_s:
-                    self.clock_offset_s = offset
-                out.append(det)
+                out.append(_to_detection(packet.detection, t_rx))
         return out
+
+    def _check_clock(self, offset: float) -> None:
+        """Accept one packet's ``t_received - t_sent`` (updating :attr:`clock_offset_s`) or
+        raise :class:`VisionDecodeError` of kind "clock"."""
+        current = self.clock_offset_s
+        if current is None or current - CLOCK_STEP_S <= offset <= current + MAX_DELAY_S:
+            if current is None or offset < current:
+                self.clock_offset_s = offset
+            self._candidate = None
+            self._candidate_n = 0
+            return
+        candidate = self._candidate
+        if candidate is not None and abs(offset - candidate) <= CLOCK_STEP_S:
+            self._candidate = min(candidate, offset)
+            self._candidate_n += 1
+            if self._candidate_n >= CLOCK_RESYNC_PACKETS:
+                self.clock_offset_s = self._candidate
+                self.clock_resyncs += 1
+                self._candidate = None
+                self._candidate_n = 0
+                return
+        else:
+            self._candidate = offset
+            self._candidate_n = 1
+        raise VisionDecodeError(
+            f"t_received - t_sent = {offset!r} s disagrees with the clock offset {current!r} s",
+            "clock",
+        )
 
     def fileno(self) -> int:
         """The socket's file descriptor (for ``select``)."""
@@ -443,10 +527,17 @@ VISION_MESSAGE_TYPES = (MESSAGE_SSL_VISION_2010, MESSAGE_SSL_VISION_2014)
 
 _FILE_HEADER = struct.Struct(">12si")
 _RECORD_HEADER = struct.Struct(">qii")
+_GZIP_MAGIC = b"\x1f\x8b"
+
+MAX_RECORD_BYTES = 1 << 24
+"""The largest log record payload read (16 MiB): a vision packet is at most a UDP datagram
+(64 KiB) and an index message 8 bytes per record. A larger size field ends the reading as a
+corrupt record instead of allocating it."""
+_READ_CHUNK = 1 << 20
 
 
 class SSLLogFormatError(ValueError):
-    """The file is not an SSL log file (bad magic or unsupported version)."""
+    """The file is not an SSL log file (bad magic, unsupported version, corrupt gzip)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -465,9 +556,48 @@ class LogRecord:
 
 
 def _open(target: str | os.PathLike[str] | BinaryIO, mode: str) -> tuple[BinaryIO, bool]:
+    """A binary file for ``target``; a path ending in ``.gz`` is written gzip-compressed."""
     if isinstance(target, (str, os.PathLike)):
+        if mode == "wb" and os.fspath(target).endswith(".gz"):
+            return gzip.open(target, "wb"), True  # type: ignore[return-value]
         return open(target, mode), True
     return target, False
+
+
+def _open_log(source: str | os.PathLike[str] | BinaryIO) -> tuple[BinaryIO, BinaryIO, bool]:
+    """Open a log for reading, through ``gzip`` when it starts with gzip's magic bytes
+    (a file object that cannot seek is read as it is).
+
+    Returns:
+        The stream to read, the underlying file, whether this reader opened that file.
+    """
+    raw, owned = _open(source, "rb")
+    try:
+        seekable = raw.seekable()
+    except (AttributeError, ValueError):
+        seekable = False
+    if seekable:
+        start = raw.tell()
+        magic = raw.read(2)
+        raw.seek(start)
+        if magic == _GZIP_MAGIC:
+            return gzip.GzipFile(fileobj=raw, mode="rb"), raw, owned  # type: ignore[return-value]
+    return raw, raw, owned
+
+
+def _remaining_bytes(fh: BinaryIO) -> int | None:
+    """Bytes left in a plain seekable file (None when unknown: gzip, pipes)."""
+    if isinstance(fh, gzip.GzipFile):
+        return None
+    try:
+        if not fh.seekable():
+            return None
+        here = fh.tell()
+        end = fh.seek(0, os.SEEK_END)
+        fh.seek(here)
+    except (AttributeError, OSError, ValueError):
+        return None
+    return end - here
 
 
 class SSLLogWriter:
@@ -522,28 +652,47 @@ class SSLLogWriter:
 
 
 class SSLLogReader:
-    """Reads an SSL log file record by record.
+    """Reads an SSL log file (plain or gzip-compressed) record by record.
 
-    The header is checked on construction. Iteration stops cleanly at the end of the file;
-    a truncated final record (or a negative size) stops it too and is counted in
-    :attr:`errors` with the reason in :attr:`error`.
+    The header is checked on construction. Iteration stops cleanly at the end of the file.
+    It also stops, counting the reason in :attr:`errors` (kind in :attr:`error_kind`,
+    message in :attr:`error`), at a truncated record, a negative size, a size above
+    :data:`MAX_RECORD_BYTES` or above what the file holds, and at truncated or corrupt
+    compressed data. Payloads are read in chunks, so a lying size field allocates no more
+    than the file holds.
 
     Attributes:
         version: the file's format version.
+        compressed: whether the file is gzip-compressed.
         records: records read.
         errors: truncated or corrupt records met (0 or 1: reading stops at the first).
         error: description of that error, or None.
-        malformed: vision payloads that :meth:`detections` could not decode.
+        error_kind: "truncated", "negative_size", "oversized" or "corrupt_gzip", or None.
+        malformed: vision payloads that :meth:`detections` rejected (all kinds).
+        rejected: those per kind (:data:`~host.proto.checks.REJECT_KINDS`).
     """
 
-    def __init__(self, source: str | os.PathLike[str] | BinaryIO):
+    def __init__(
+        self, source: str | os.PathLike[str] | BinaryIO, limits: VisionLimits = DEFAULT_LIMITS
+    ) -> None:
         """Open the file and check its header.
 
+        Args:
+            source: a path or a binary file object.
+            limits: what a detection frame may hold (for :meth:`detections`).
+
         Raises:
-            SSLLogFormatError: the file does not start with ``SSL_LOG_FILE`` and version 1.
+            SSLLogFormatError: the file does not start with ``SSL_LOG_FILE`` and version 1,
+                or is gzip data too corrupt or short to hold that header.
         """
-        self._fh, self._owned = _open(source, "rb")
-        head = self._fh.read(_FILE_HEADER.size)
+        self._fh, self._raw, self._owned = _open_log(source)
+        self.compressed = self._fh is not self._raw
+        self.limits = limits
+        try:
+            head = self._fh.read(_FILE_HEADER.size)
+        except (EOFError, OSError, zlib.error) as exc:
+            self.close()
+            raise SSLLogFormatError(f"not an SSL log file: corrupt gzip data ({exc})") from exc
         if len(head) < _FILE_HEADER.size or not head.startswith(LOG_HEADER):
             self.close()
             raise SSLLogFormatError(
@@ -558,56 +707,106 @@ class SSLLogReader:
         self.records = 0
         self.errors = 0
         self.error: str | None = None
+        self.error_kind: str | None = None
         self.malformed = 0
+        self.rejected: dict[str, int] = dict.fromkeys(REJECT_KINDS, 0)
+        self._done = False
 
     def __iter__(self) -> Iterator[LogRecord]:
-        while True:
-            head = self._fh.read(_RECORD_HEADER.size)
-            if not head:
+        while not self._done:
+            try:
+                record = self._next_record()
+            except (EOFError, OSError, zlib.error) as exc:
+                # gzip: EOFError when truncated, BadGzipFile (an OSError) or zlib.error
+                # when corrupt; a plain file's read errors end it the same way
+                kind = "truncated" if isinstance(exc, EOFError) else "corrupt_gzip"
+                self._fail(kind, f"{type(exc).__name__} after {self.records} records: {exc}")
                 return
-            if len(head) < _RECORD_HEADER.size:
-                self._fail(f"truncated record header after {self.records} records")
+            if record is None:
                 return
-            timestamp_ns, message_type, size = _RECORD_HEADER.unpack(head)
-            if size < 0:
-                self._fail(f"negative record size {size} after {self.records} records")
-                return
-            payload = self._fh.read(size)
-            if len(payload) < size:
-                self._fail(
-                    f"truncated record {self.records}: {len(payload)} of {size} payload bytes"
-                )
-                return
-            self.records += 1
-            yield LogRecord(timestamp_ns, message_type, payload)
+            yield record
+
+    def _next_record(self) -> LogRecord | None:
+        """The next record, or None at the end (clean, or counted by :meth:`_fail`)."""
+        head = self._fh.read(_RECORD_HEADER.size)
+        if not head:
+            self._done = True
+            return None
+        if len(head) < _RECORD_HEADER.size:
+            return self._fail("truncated", f"truncated record header after {self.records} records")
+        timestamp_ns, message_type, size = _RECORD_HEADER.unpack(head)
+        if size < 0:
+            return self._fail(
+                "negative_size", f"negative record size {size} after {self.records} records"
+            )
+        if size > MAX_RECORD_BYTES:
+            return self._fail(
+                "oversized",
+                f"record {self.records} claims {size} bytes, more than MAX_RECORD_BYTES "
+                f"({MAX_RECORD_BYTES})",
+            )
+        left = _remaining_bytes(self._fh)
+        if left is not None and size > left:
+            return self._fail(
+                "truncated", f"truncated record {self.records}: {left} of {size} payload bytes"
+            )
+        payload = self._read(size)
+        if len(payload) < size:
+            return self._fail(
+                "truncated",
+                f"truncated record {self.records}: {len(payload)} of {size} payload bytes",
+            )
+        self.records += 1
+        return LogRecord(timestamp_ns, message_type, payload)
+
+    def _read(self, size: int) -> bytes:
+        """Up to ``size`` bytes, read in chunks (stops short at the end of the file)."""
+        if size <= _READ_CHUNK:
+            return self._fh.read(size)
+        parts = []
+        left = size
+        while left > 0:
+            part = self._fh.read(min(left, _READ_CHUNK))
+            if not part:
+                break
+            parts.append(part)
+            left -= len(part)
+        return b"".join(parts)
 
     def detections(self) -> Iterator[tuple[int, Detection]]:
         """Iterate the vision detection frames as ``(timestamp_ns, Detection)``.
 
-        Geometry-only packets and other message types are skipped; undecodable vision
-        payloads are counted in :attr:`malformed`. ``t_received`` is the record timestamp.
+        Geometry-only packets and other message types are skipped; vision payloads that
+        do not decode or fail a check are dropped and counted in :attr:`malformed` and
+        :attr:`rejected`. ``t_received`` is the record timestamp.
         """
         for record in self:
             if record.message_type not in VISION_MESSAGE_TYPES:
                 continue
             try:
-                packet = parse_wrapper(record.payload)
-                if not packet.HasField("detection"):
-                    continue
-                det = frame_to_detection(packet.detection, record.timestamp_ns * 1e-9)
-            except VisionDecodeError:
+                packet = parse_wrapper(record.payload, self.limits)
+            except VisionDecodeError as exc:
                 self.malformed += 1
+                self.rejected[exc.kind] += 1
                 continue
-            yield record.timestamp_ns, det
+            if packet.HasField("detection"):
+                yield (
+                    record.timestamp_ns,
+                    _to_detection(packet.detection, record.timestamp_ns * 1e-9),
+                )
 
-    def _fail(self, message: str) -> None:
+    def _fail(self, kind: str, message: str) -> None:
         self.errors += 1
         self.error = message
+        self.error_kind = kind
+        self._done = True
 
     def close(self) -> None:
-        """Close the file if this reader opened it."""
-        if self._owned:
+        """Close the file if this reader opened it (and the gzip stream over it)."""
+        if self._fh is not self._raw:
             self._fh.close()
+        if self._owned:
+            self._raw.close()
 
     def __enter__(self) -> SSLLogReader:
         return self

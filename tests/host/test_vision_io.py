@@ -114,7 +114,7 @@ def test_hand_built_packet_decodes_to_expected_detection() -> None:
     frame.t_capture = 100.25
     frame.t_sent = 100.26
     frame.camera_id = 1
-    for conf, x, y in ((0.3, 9999.0, 9999.0), (0.9, 1500.0, -250.0)):
+    for conf, x, y in ((0.3, -4400.0, 2900.0), (0.9, 1500.0, -250.0)):
         ball = frame.balls.add()
         ball.confidence, ball.x, ball.y, ball.pixel_x, ball.pixel_y = conf, x, y, 10.0, 20.0
     rows = ((3, 1000.0, 2000.0, 0.5), (7, -4000.0, 125.0, None), (None, 0.0, 0.0, 0.0))
