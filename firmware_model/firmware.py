@@ -6,7 +6,15 @@ The modules of the robot control program, as the simulator sees them:
   robot's decoded :class:`~firmware_model.packet.RobotCommand`, or ``None`` for a frame
   that was lost or rejected (CRC / ECC failure). On ``None`` the last valid command stays
   in force; after ``communication.watchdog_frames`` consecutive misses the robot stops
-  (wheel set-points zero, kicker disarmed, dribbler off).
+  (wheel set-points zero, kicker disarmed, dribbler off). Given the frames' sequence numbers
+  (:meth:`Firmware.stage_commands` ``sequence=``, :meth:`Firmware.stage_frames`), it ignores
+  a frame older than the command in force: a command whose uint16 sequence ``s`` is equal to
+  or behind the last applied ``L`` by less than half the sequence space (``(L - s) mod 65536
+  < 32768``, so 65535 -> 0 is a step forward) is stale, counted in
+  :attr:`~Firmware.stale_frames` and treated as a missed frame. Once the watchdog has
+  stopped the robot any sequence is taken again (a host that restarted its counter is
+  followed after ``watchdog_frames`` frames). Commands staged without a sequence are
+  applied unchecked, as before.
 * **command module** (also in :meth:`~Firmware.receive`): (speed, direction, omega) to
   body velocity to wheel surface speeds (:mod:`firmware_model.kinematics`) to wheel
   angular set-points ``s_j / wheel_radius`` (rad/s, :attr:`~Firmware.commanded_wheel_speed`).
@@ -82,13 +90,20 @@ import functools
 import math
 import operator
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from firmware_model import _native, kinematics
-from firmware_model._native import BUFFER_FIELDS, CMD_FIELDS, Buffers, Params, select_backend
+from firmware_model._native import (
+    BUFFER_FIELDS,
+    CMD_FIELDS,
+    Buffers,
+    Params,
+    data_address,
+    select_backend,
+)
 from firmware_model.config import (
     ANGULAR_SPEED_MAX_DEG_S,
     DIRECTION_STEPS,
@@ -99,7 +114,15 @@ from firmware_model.config import (
 )
 from firmware_model.packet import RobotCommand
 
-__all__ = ["BACKENDS", "Firmware", "chip_kick_speed", "kick_speed_table", "straight_kick_speed"]
+__all__ = [
+    "BACKENDS",
+    "SEQUENCE_MODULUS",
+    "Firmware",
+    "chip_kick_speed",
+    "kick_speed_table",
+    "sequence_is_stale",
+    "straight_kick_speed",
+]
 
 BACKENDS = ("auto", "c", "numpy")
 
@@ -108,6 +131,10 @@ N_WHEELS = kinematics.N_WHEELS
 _ARM = 4
 _CHIP = 2
 _FORCED = 1
+
+SEQUENCE_MODULUS = 1 << 16
+"""Frame sequence numbers are uint16 and wrap around (``firmware_model.frame``)."""
+_HALF_SEQUENCE = SEQUENCE_MODULUS // 2
 
 _COMMAND_FIELDS = operator.attrgetter(
     "speed", "direction", "dribble", "rotate_cw", "angular_speed", "kick_power", "kick_mode"
@@ -138,6 +165,53 @@ def kick_speed_table(config: RobotConfig | None = None) -> tuple[NDArray, NDArra
     """``(straight, chip)`` ball speeds for each of the 256 kick powers."""
     powers = np.arange(KICK_POWER_MAX + 1)
     return straight_kick_speed(powers, config), chip_kick_speed(powers, config)
+
+
+def sequence_is_stale(sequence: int | NDArray, last: int | NDArray) -> bool | NDArray:
+    """Whether a frame with ``sequence`` is stale against the ``last`` one applied (the
+    communication module's rule, see the module docstring): ``last >= 0`` and ``(last -
+    sequence) mod 65536 < 32768``. ``last = -1`` means none applied yet (nothing is stale)."""
+    s = np.asarray(sequence, dtype=np.int64)
+    L = np.asarray(last, dtype=np.int64)
+    out = (L >= 0) & (((L - s) & (SEQUENCE_MODULUS - 1)) < _HALF_SEQUENCE)
+    return bool(out) if out.ndim == 0 else out
+
+
+def _stage_numpy(
+    rows: NDArray[np.int32],
+    sequence: NDArray[np.int32],
+    command: NDArray[np.int32],
+    last_sequence: NDArray[np.int32],
+    missed: NDArray[np.int32],
+    watchdog_frames: int,
+    stale: NDArray[np.int64],
+) -> None:
+    """The sequence check of staging, in NumPy (the reference of ``fw_stage`` in
+    ``csrc/firmware.c``): ``rows`` (m, n, 8) and ``sequence`` (m, n) (-1: unchecked) of m
+    frames in arrival order; writes each robot's last row taken into ``command`` (n, 8)
+    (zeros when none) and updates ``last_sequence`` and ``stale`` (n,) in place."""
+    last = np.where((missed > 0) & (missed >= watchdog_frames), -1, last_sequence)
+    out = np.zeros(command.shape, dtype=np.int32)
+    for r, s in zip(rows, sequence, strict=True):
+        valid = r[:, 0] != 0
+        checked = valid & (s >= 0)
+        old = checked & (last >= 0) & (((last - s) & (SEQUENCE_MODULUS - 1)) < _HALF_SEQUENCE)
+        take = valid & ~old
+        stale += old
+        last = np.where(take & checked, s & (SEQUENCE_MODULUS - 1), last)
+        out[take] = r[take]
+    command[...] = out
+    last_sequence[...] = last
+
+
+def _bind_stage(lib: ctypes.CDLL) -> Callable[..., None]:
+    """``fw_stage`` of the firmware library, typed (idempotent)."""
+    fn = lib.fw_stage
+    if fn.argtypes is None:
+        i32, ptr = ctypes.c_int32, ctypes.c_void_p
+        fn.argtypes = [i32, i32, ptr, ptr, ptr, ptr, ptr, i32, ptr]
+        fn.restype = None
+    return fn
 
 
 def _validate_config(cfg: RobotConfig) -> None:
@@ -212,6 +286,32 @@ def _build_params(cfg: RobotConfig, n_robots: int, ticks: int) -> Params:
     p.straight_speed[:] = straight.tolist()
     p.chip_speed[:] = chip.tolist()
     return p
+
+
+def _sequence_row(sequence: int | Sequence[int | None] | None, n: int) -> list[int]:
+    """One frame's sequence per robot as ints, -1 for none; raises ValueError when bad."""
+    if sequence is None:
+        return [-1] * n
+    if isinstance(sequence, (int, np.integer)) and not isinstance(sequence, bool):
+        values: list[int | None] = [int(sequence)] * n
+    else:
+        try:
+            values = list(sequence)  # type: ignore[arg-type]
+        except TypeError:
+            raise ValueError(
+                f"sequence must be an integer in 0..65535, one per robot, or None, got {sequence!r}"
+            ) from None
+        if len(values) != n:
+            raise ValueError(f"expected {n} sequence numbers, got {len(values)}")
+    out = []
+    for v in values:
+        if v is None:
+            out.append(-1)
+        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v <= 0xFFFF:
+            out.append(int(v))
+        else:
+            raise ValueError(f"a sequence number is an integer in 0..65535 or None, got {v!r}")
+    return out
 
 
 def _ticks_per_step(physics_dt: float, rate_hz: float) -> int:
@@ -318,15 +418,27 @@ class Firmware:
         self._forced = robots(np.uint8)
         self._kick_power = robots(np.int32)
         self._missed = robots(np.int32)
+        # communication module: sequence of the command in force (-1: none), stale frames
+        self._last_sequence = np.full(n, -1, dtype=np.int32)
+        self._stale = robots(np.int64)
 
         self._command_list = [0] * (n * CMD_FIELDS)
         self._pack_command = functools.partial(
             struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._command).cast("B"), 0
         )
+        # one sequenced frame's rows and sequence numbers, packed in place before fw_stage
+        self._rows1 = np.zeros((1, n, CMD_FIELDS), dtype=np.int32)
+        self._seq1 = np.full((1, n), -1, dtype=np.int32)
+        self._pack_rows = functools.partial(
+            struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._rows1).cast("B"), 0
+        )
+        self._pack_sequence = functools.partial(
+            struct.Struct(f"={n}i").pack_into, memoryview(self._seq1).cast("B"), 0
+        )
 
         self._backend = self._select_backend(backend)
         self._buffers = Buffers()
-        self._c_step = self._c_receive = None
+        self._c_step = self._c_receive = self._c_stage = None
         self._refresh_pointers()
         self.reset()
 
@@ -348,11 +460,22 @@ class Firmware:
             buffers = ctypes.addressof(self._buffers)
             self._c_step = functools.partial(self._lib.fw_step, params, buffers)
             self._c_receive = functools.partial(self._lib.fw_receive, params, buffers)
+            self._c_stage = _bind_stage(self._lib)
             self._step_impl = self._c_step
             self._receive_impl = self._c_receive
+            self._stage_one = functools.partial(
+                self._c_stage,
+                self._n,
+                1,
+                *map(data_address, (self._rows1, self._seq1, self._command)),
+                *map(data_address, (self._last_sequence, self._missed)),
+                self._params.watchdog_frames,
+                data_address(self._stale),
+            )
         else:
             self._step_impl = self._step_numpy
             self._receive_impl = self._receive_numpy
+            self._stage_one = self._stage_one_numpy
 
     # ---------------------------------------------------------------- properties
 
@@ -473,6 +596,19 @@ class Firmware:
         """State ``(n,)`` int32: consecutive frames without a valid command (capped)."""
         return self._missed
 
+    @property
+    def last_sequence(self) -> NDArray[np.int32]:
+        """State ``(n,)`` int32: sequence number of the command in force, -1 when none (or
+        when the watchdog has stopped the robot and the next frame is taken whatever its
+        sequence)."""
+        return self._last_sequence
+
+    @property
+    def stale_frames(self) -> NDArray[np.int64]:
+        """Counter ``(n,)`` int64: commands ignored as stale (not newer than the one in
+        force) since the last :meth:`reset`."""
+        return self._stale
+
     # ---------------------------------------------------------------- binding
 
     def _check(
@@ -547,8 +683,9 @@ class Firmware:
     def reset(self, robots: Sequence[int] | None = None, *, capacitor_full: bool = True) -> None:
         """Zero the firmware state and outputs (of ``robots``, or of all).
 
-        Set-points, encoder, PID, forces, kick outputs, dribbler, arm state and watchdog
-        counter go to zero. The inputs (``wheel_speed``, ``ball_sensor``) are left alone.
+        Set-points, encoder, PID, forces, kick outputs, dribbler, arm state, watchdog
+        counter and stale-frame counter go to zero; no sequence is in force. The inputs
+        (``wheel_speed``, ``ball_sensor``) are left alone.
 
         Args:
             robots: robot indices to reset; all when ``None``.
@@ -577,35 +714,65 @@ class Firmware:
             arr[idx] = 0
         full = self._config.kicker.full_voltage_v
         self._capacitor_voltage[idx] = full if capacitor_full else 0.0
+        self._last_sequence[idx] = -1
+        self._stale[idx] = 0
 
     # ---------------------------------------------------------------- the loop
 
-    def receive(self, commands: Sequence[RobotCommand | None]) -> None:
+    def receive(
+        self,
+        commands: Sequence[RobotCommand | None],
+        sequence: int | Sequence[int | None] | None = None,
+    ) -> None:
         """One radio frame: the communication and command modules.
 
         Args:
             commands: one entry per robot, in robot order: its decoded command, or ``None``
                 when its command was lost or rejected this frame.
+            sequence: the frame's sequence number(s), as for :meth:`stage_commands`.
 
         Raises:
-            ValueError: ``len(commands) != n_robots``.
+            ValueError: ``len(commands) != n_robots``, or a bad ``sequence``.
         """
-        self.stage_commands(commands)
+        self.stage_commands(commands, sequence)
         self._receive_impl()
 
-    def stage_commands(self, commands: Sequence[RobotCommand | None]) -> None:
+    def stage_commands(
+        self,
+        commands: Sequence[RobotCommand | None],
+        sequence: int | Sequence[int | None] | None = None,
+    ) -> None:
         """Write one frame's commands into the command buffer without running the
         communication and command modules; :meth:`receive_staged` (or a C caller of
-        ``fw_receive``, see :attr:`native_structs`) runs them later.
+        ``fw_receive``, see :attr:`native_structs`) runs them later. Call it once per
+        delivery (several frames delivered at once: :meth:`stage_frames`).
 
         Args:
             commands: as for :meth:`receive`.
+            sequence: None: the commands are applied unchecked (no sequence number). Else
+                the sequence number (0-65535) of the frame, for every robot, or one per
+                robot (None for a robot without one): a command not newer than the one in
+                force is stale (module docstring), staged as a missed frame and counted
+                in :attr:`stale_frames`.
 
         Raises:
-            ValueError: ``len(commands) != n_robots``.
+            ValueError: ``len(commands) != n_robots``, or a bad ``sequence``.
         """
         if len(commands) != self._n:
             raise ValueError(f"expected {self._n} commands, got {len(commands)}")
+        if sequence is None:
+            self._pack_command(*self._flat(commands))
+            return
+        if type(sequence) is int and 0 <= sequence <= 0xFFFF:  # the common case, fast
+            self._pack_sequence(*[sequence] * self._n)
+        else:
+            self._pack_sequence(*_sequence_row(sequence, self._n))
+        self._pack_rows(*self._flat(commands))
+        self._stage_one()
+
+    def _flat(self, commands: Sequence[RobotCommand | None]) -> list[int]:
+        """One frame's commands as the command buffer's flat int list (a row whose valid
+        field is 0 keeps stale values in its other fields; nothing reads them)."""
         flat = self._command_list
         get = _COMMAND_FIELDS
         o = 0
@@ -616,7 +783,61 @@ class Firmware:
                 flat[o] = 1
                 flat[o + 1 : o + CMD_FIELDS] = get(c)
             o += CMD_FIELDS
-        self._pack_command(*flat)
+        return flat
+
+    def stage_frames(
+        self,
+        frames: Sequence[tuple[Sequence[RobotCommand | None], int | Sequence[int | None] | None]],
+    ) -> None:
+        """Stage the frames that one delivery brings, in arrival order: ``(commands,
+        sequence)`` pairs as for :meth:`stage_commands`. Each robot gets the last of its
+        commands that is not stale against the command in force and the frames before it
+        (a frame overtaken by a newer one in the same delivery is stale too); none of them:
+        a missed frame.
+
+        Raises:
+            ValueError: a frame without ``n_robots`` commands, or a bad ``sequence``.
+        """
+        if len(frames) == 1:  # the common case: one frame per delivery
+            commands, sequence = frames[0]
+            if sequence is None:
+                sequence = [None] * self._n
+            self.stage_commands(commands, sequence)
+            return
+        n = self._n
+        flat: list[int] = []
+        seq: list[int] = []
+        for commands, sequence in frames:
+            if len(commands) != n:
+                raise ValueError(f"expected {n} commands, got {len(commands)}")
+            seq += _sequence_row(sequence, n)
+            flat += self._flat(commands)
+        m = len(frames)
+        rows = np.array(flat, dtype=np.int32).reshape(m, n, CMD_FIELDS)
+        self._stage_sequenced(rows, np.array(seq, dtype=np.int32).reshape(m, n))
+
+    def _stage_one_numpy(self) -> None:
+        self._stage_sequenced(self._rows1, self._seq1)
+
+    def _stage_sequenced(self, rows: NDArray[np.int32], seq: NDArray[np.int32]) -> None:
+        """``fw_stage`` (C backend) or :func:`_stage_numpy` on (m, n, 8) rows."""
+        wf = self._params.watchdog_frames
+        if self._backend == "c":
+            self._c_stage(
+                self._n,
+                rows.shape[0],
+                data_address(rows),
+                data_address(seq),
+                data_address(self._command),
+                data_address(self._last_sequence),
+                data_address(self._missed),
+                wf,
+                data_address(self._stale),
+            )
+        else:
+            _stage_numpy(
+                rows, seq, self._command, self._last_sequence, self._missed, wf, self._stale
+            )
 
     def receive_staged(self) -> None:
         """Run the communication and command modules on the commands that
