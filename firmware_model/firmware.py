@@ -349,9 +349,12 @@ class Firmware:
     ``integral``               (n,4)  state     PID integral term, duty
     ``kicker_armed``           (n,)   state     uint8
     ``missed_frames``          (n,)   state     int32, consecutive frames without a command
+    ``last_sequence``          (n,)   state     int32, sequence of the command in force, -1
+    ``stale_frames``           (n,)   counter   int64, commands ignored as stale
     ========================== ====== ========= ==============================================
 
-    Per frame call :meth:`receive`, per physics step :meth:`step`. See the module docstring
+    Per frame call :meth:`receive` (or :meth:`stage_commands` / :meth:`stage_frames`, then
+    :meth:`receive_staged`), per physics step :meth:`step`. See the module docstring
     for the model and the measured step responses.
 
     Args:
@@ -636,6 +639,10 @@ class Firmware:
         wheel_force: NDArray[np.float64] | None = None,
         ball_sensor: NDArray[np.uint8] | None = None,
         command: NDArray[np.int32] | None = None,
+        *,
+        missed: NDArray[np.int32] | None = None,
+        last_sequence: NDArray[np.int32] | None = None,
+        stale_frames: NDArray[np.int64] | None = None,
     ) -> None:
         """Share caller-owned arrays instead of the firmware's own, so nothing is copied.
 
@@ -651,6 +658,10 @@ class Firmware:
                 that :meth:`stage_commands` writes and the communication module reads (rows
                 ``valid, speed, direction, dribble, rotate_cw, angular, power, mode``), so
                 that a batched caller can stage many robots' commands with one array write.
+            missed, last_sequence, stale_frames: int32, int32 and int64, C-contiguous,
+                writeable, shape ``(n,)``: the communication module's state (see the
+                properties of those names), so that a batched caller can run ``fw_stage``
+                over many fields' robots in one call. The current values are copied in.
 
         Raises:
             ValueError: wrong type, dtype, shape, layout or (for ``wheel_force``) a
@@ -671,6 +682,17 @@ class Firmware:
         if command is not None:
             i32 = (np.dtype(np.int32),)
             new["_command"] = self._check(command, "command", ((n, CMD_FIELDS),), i32, True)
+        for name, arr, dtype in (
+            ("missed", missed, np.int32),
+            ("last_sequence", last_sequence, np.int32),
+            ("stale", stale_frames, np.int64),
+        ):
+            if arr is not None:
+                label = "stale_frames" if name == "stale" else name
+                new["_" + name] = self._check(arr, label, ((n,),), (np.dtype(dtype),), True)
+        for key in ("_missed", "_last_sequence", "_stale"):
+            if key in new:
+                new[key][...] = getattr(self, key)
         for key, value in new.items():
             setattr(self, key, value)
         self._pack_command = functools.partial(

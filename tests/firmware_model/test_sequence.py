@@ -195,6 +195,12 @@ def test_c_and_numpy_stage_agree() -> None:
         np.testing.assert_array_equal(out[0], out[1])
         np.testing.assert_array_equal(lasts[0], lasts[1])
         np.testing.assert_array_equal(stales[0], stales[1])
+        if m == 1:  # in place: the command rows are the rows staged
+            inplace, last2, stale2 = rows.copy(), last.copy(), stale.copy()
+            a = [ctypes.c_void_p(x.ctypes.data) for x in (inplace, seq, inplace, last2, missed)]
+            stage(n, m, *a, 6, ctypes.c_void_p(stale2.ctypes.data))
+            np.testing.assert_array_equal(inplace[0], out[0])
+            np.testing.assert_array_equal(last2, lasts[0])
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -209,3 +215,36 @@ def test_sequenced_staging_writes_a_bound_command_buffer(backend: str) -> None:
     assert external[0, 0] == 0 and fw.stale_frames.tolist() == [1, 0]
     fw.stage_frames([([None, RobotCommand(1, speed=5)], 3), ([RobotCommand(0), None], 10)])
     assert external[:, 0].tolist() == [1, 1] and fw.last_sequence.tolist() == [10, 3]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_bound_sequence_state_and_in_place_fw_stage(backend: str) -> None:
+    """A batched caller owns (K, n) state arrays; each field's firmware binds a row, and
+    fw_stage may run in place on the command rows of all K fields at once."""
+    k, n = 3, 2
+    missed = np.zeros((k, n), np.int32)
+    last = np.zeros((k, n), np.int32)
+    stale = np.zeros((k, n), np.int64)
+    commands = np.zeros((k, n, 8), np.int32)
+    fws = [Firmware(n, backend=backend) for _ in range(k)]
+    for i, fw in enumerate(fws):
+        fw.bind(command=commands[i], missed=missed[i], last_sequence=last[i],
+                stale_frames=stale[i])  # fmt: skip
+    assert (last == -1).all()  # the state was copied in
+    for i, fw in enumerate(fws):
+        fw.receive([RobotCommand(0, speed=100 * (i + 1)), RobotCommand(1)], 40)
+    # one call over every field's robots, in place (rows and command are the same array)
+    commands[..., 0] = 1
+    seq = np.array([[39, 41], [40, 0], [41, 41]], np.int32)
+    _stage_numpy(commands.reshape(1, k * n, 8), seq.reshape(1, k * n),
+                 commands.reshape(k * n, 8), last.reshape(-1), missed.reshape(-1), 6,
+                 stale.reshape(-1))  # fmt: skip
+    assert last.tolist() == [[40, 41], [40, 40], [41, 41]]
+    assert stale.tolist() == [[1, 0], [1, 1], [0, 0]]
+    assert commands[..., 0].tolist() == [[0, 1], [0, 0], [1, 1]]
+    for fw in fws:
+        fw.receive_staged()
+    assert missed.tolist() == [[1, 0], [1, 1], [0, 0]]
+    assert [fw.stale_frames.tolist() for fw in fws] == stale.tolist()
+    with pytest.raises(ValueError, match="stale_frames must have dtype int64"):
+        fws[0].bind(stale_frames=np.zeros(n, np.int32))
