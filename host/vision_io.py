@@ -745,7 +745,8 @@ class SSLLogReader:
                 f"record {self.records} claims {size} bytes, more than MAX_RECORD_BYTES "
                 f"({MAX_RECORD_BYTES})",
             )
-        left = _remaining_bytes(self._fh)
+        # a big record: check what the file holds first (small ones are read at once)
+        left = _remaining_bytes(self._fh) if size > _READ_CHUNK else None
         if left is not None and size > left:
             return self._fail(
                 "truncated", f"truncated record {self.records}: {left} of {size} payload bytes"
