@@ -132,6 +132,7 @@ _ARM = 4
 _CHIP = 2
 _FORCED = 1
 
+_MAX_STAGED = 8  # frames of one delivery staged without allocating
 SEQUENCE_MODULUS = 1 << 16
 """Frame sequence numbers are uint16 and wrap around (``firmware_model.frame``)."""
 _HALF_SEQUENCE = SEQUENCE_MODULUS // 2
@@ -429,15 +430,17 @@ class Firmware:
         self._pack_command = functools.partial(
             struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._command).cast("B"), 0
         )
-        # one sequenced frame's rows and sequence numbers, packed in place before fw_stage
-        self._rows1 = np.zeros((1, n, CMD_FIELDS), dtype=np.int32)
-        self._seq1 = np.full((1, n), -1, dtype=np.int32)
-        self._pack_rows = functools.partial(
-            struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._rows1).cast("B"), 0
-        )
-        self._pack_sequence = functools.partial(
-            struct.Struct(f"={n}i").pack_into, memoryview(self._seq1).cast("B"), 0
-        )
+        # the rows and sequence numbers of up to _MAX_STAGED frames, packed in place before
+        # fw_stage (slot 0: the one frame of stage_commands)
+        self._rows_m = np.zeros((_MAX_STAGED, n, CMD_FIELDS), dtype=np.int32)
+        self._seq_m = np.full((_MAX_STAGED, n), -1, dtype=np.int32)
+        self._rows1, self._seq1 = self._rows_m[:1], self._seq_m[:1]
+        self._row_struct = struct.Struct(f"={n * CMD_FIELDS}i")
+        self._seq_struct = struct.Struct(f"={n}i")
+        self._mv_rows = memoryview(self._rows_m).cast("B")
+        self._mv_seq = memoryview(self._seq_m).cast("B")
+        self._pack_rows = functools.partial(self._row_struct.pack_into, self._mv_rows, 0)
+        self._pack_sequence = functools.partial(self._seq_struct.pack_into, self._mv_seq, 0)
 
         self._backend = self._select_backend(backend)
         self._buffers = Buffers()
@@ -827,16 +830,23 @@ class Firmware:
             self.stage_commands(commands, sequence)
             return
         n = self._n
-        flat: list[int] = []
-        seq: list[int] = []
-        for commands, sequence in frames:
+        m = len(frames)
+        if m > _MAX_STAGED:
+            rows = np.zeros((m, n, CMD_FIELDS), dtype=np.int32)
+            seq = np.empty((m, n), dtype=np.int32)
+        else:
+            rows, seq = self._rows_m[:m], self._seq_m[:m]
+        row_bytes, seq_bytes = self._row_struct.size, self._seq_struct.size
+        mv_rows, mv_seq = memoryview(rows).cast("B"), memoryview(seq).cast("B")
+        for f, (commands, sequence) in enumerate(frames):
             if len(commands) != n:
                 raise ValueError(f"expected {n} commands, got {len(commands)}")
-            seq += _sequence_row(sequence, n)
-            flat += self._flat(commands)
-        m = len(frames)
-        rows = np.array(flat, dtype=np.int32).reshape(m, n, CMD_FIELDS)
-        self._stage_sequenced(rows, np.array(seq, dtype=np.int32).reshape(m, n))
+            if type(sequence) is int and 0 <= sequence <= 0xFFFF:
+                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *[sequence] * n)
+            else:
+                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *_sequence_row(sequence, n))
+            self._row_struct.pack_into(mv_rows, f * row_bytes, *self._flat(commands))
+        self._stage_sequenced(rows, seq)
 
     def _stage_one_numpy(self) -> None:
         self._stage_sequenced(self._rows1, self._seq1)

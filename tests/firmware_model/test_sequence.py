@@ -248,3 +248,15 @@ def test_bound_sequence_state_and_in_place_fw_stage(backend: str) -> None:
     assert [fw.stale_frames.tolist() for fw in fws] == stale.tolist()
     with pytest.raises(ValueError, match="stale_frames must have dtype int64"):
         fws[0].bind(stale_frames=np.zeros(n, np.int32))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_many_frames_in_one_delivery(backend: str) -> None:
+    fw = Firmware(1, backend=backend)
+    order = [5, 3, 12, 4, 11, 7, 6, 9, 8, 10]  # more frames than the preallocated slots
+    fw.stage_frames([frame(s, speed=100 + s) for s in order])
+    fw.receive_staged()
+    assert fw.last_sequence[0] == 12 and fw.stale_frames[0] == 8
+    ref = Firmware(1, backend="numpy")
+    ref.receive(*frame(None, speed=112))
+    np.testing.assert_array_equal(fw.commanded_wheel_speed, ref.commanded_wheel_speed)
