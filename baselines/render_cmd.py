@@ -2,7 +2,7 @@
 
 The env is built by id (:data:`envs.ENV_IDS`), reset with
 ``--seed`` and stepped for ``--seconds`` of simulated time; every 1/60 s frame is drawn from
-the env's :class:`~envs.core.SimCore` (``env.unwrapped.core``) with
+field 0 of the env's :class:`~envs.core.Core` (``env.unwrapped.core``) with
 :func:`envs.render.render_topdown` or a MuJoCo camera, and written with
 :func:`envs.render.write_video` (``.mp4`` or ``.gif``).
 

@@ -7,10 +7,11 @@ finds each field's delivery step (the first physics step at or after the earlies
 -1: none before the frame's last step starts), stages the commands that arrived by then
 into the field's command rows and frees their slots.
 
-A frame that arrives without bit errors carries exactly the commands sent (the decode memo
-of :meth:`SimCore._stage_arrivals <envs.core.SimCore._stage_arrivals>`: the encoder's frame
-always passes the decoder's checks and decodes to the commands encoded), so its payload is
-kept as command rows. A corrupted one is encoded, its bits flipped and decoded by that
+A frame that arrives without bit errors carries exactly the commands sent (a decode memo:
+:meth:`FrameDecoder.decode <firmware_model.frame.FrameDecoder.decode>` is a pure function
+of the bytes, and every frame :func:`~firmware_model.frame.encode_frame` builds passes the
+ECC and the frame checks and decodes, CRC and all, to exactly the commands encoded), so its
+payload is kept as command rows and counted as accepted. A corrupted one is encoded, its bits flipped and decoded by that
 channel's :class:`~firmware_model.frame.FrameDecoder` (:meth:`RadioQueue._stage_decoded`).
 
 Backends: with the frame library the send and stage run in C (``pl_radio_send`` /
@@ -73,7 +74,7 @@ class RadioQueue:
         k = self.n_fields = n_fields
         self.n_robots = robot_team.size
         self.steps_per_frame, self.dt = steps, dt
-        self._kdt = np.arange(steps) * dt  # k * dt, as SimCore's t0 + k * dt
+        self._kdt = np.arange(steps) * dt  # k * dt, as the frame's t0 + k * dt
         self.commands, self.t = commands, t
         self._teams = [c for c in (0, 1) if np.any(robot_team == c)]
         self._team_rows = [np.flatnonzero(robot_team == c) for c in (0, 1)]
@@ -356,8 +357,8 @@ class RadioQueue:
         return deliver, (deliver < 0).astype(np.uint8)
 
     def _stage_decoded(self, i: int, team: int, arrived: np.ndarray, staged: np.ndarray) -> None:
-        """SimCore's per-frame decode for one field's channel with a corrupted frame among
-        the arrivals: every arrival in arrival order (ties: send order)."""
+        """The real decode for one field's channel with a corrupted frame among the
+        arrivals: every arrival in arrival order (ties: send order)."""
         slots = np.flatnonzero(arrived)
         order = np.lexsort((self._order[team][i, slots], self._arrival[team][i, slots]))
         rows = self._team_rows[team]

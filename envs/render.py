@@ -1,8 +1,7 @@
 """Renderers for the simulator: a fast top-down drawing, a MuJoCo camera and video files.
 
-:func:`render_topdown` draws one field of a :class:`~envs.core.Core` (or a legacy
-:class:`~envs.core.SimCore`) from above with numpy alone (no
-matplotlib, no OpenGL): the field with its lines, goals and boundary walls, the robots as
+:func:`render_topdown` draws one field of a :class:`~envs.core.Core` from above with
+numpy alone (no matplotlib, no OpenGL): the field with its lines, goals and boundary walls, the robots as
 team-coloured discs with their flat front, a heading mark and their id, the ball (a larger
 dot while it is in the air) and, optionally, the host tracker's estimate as hollow rings so
 that tracking error is visible. The static field is drawn once per field, robot geometry and
@@ -39,7 +38,7 @@ from envs.world import TEAM_RGBA
 from host.world import BLUE, BatchWorldArrays, WorldArrays
 
 if TYPE_CHECKING:
-    from envs.core import Core, SimCore
+    from envs.core import Core
     from envs.world import World
 
 __all__ = [
@@ -174,26 +173,21 @@ def _projection(field: FieldConfig, width: int, height: int | None) -> FieldProj
     return FieldProjection(width, height, scale, -0.5 * width / scale, 0.5 * height / scale)
 
 
-def _field_of(core: Core | SimCore, field: int) -> tuple[World, mujoco.MjData]:
-    """The world and ``MjData`` of one field of ``core`` (a legacy SimCore's own)."""
-    fields = getattr(core, "fields", None)
-    if fields is None:
-        if field != 0:
-            raise ValueError(f"a one-field core has no field {field}")
-        return core.world, core.data
+def _field_of(core: Core, field: int) -> tuple[World, mujoco.MjData]:
+    """The world and ``MjData`` of one field of ``core``."""
+    fields = core.fields
     if not 0 <= int(field) < len(fields):
         raise ValueError(f"field must be in 0..{len(fields) - 1}, got {field}")
     f = fields[int(field)]
     return f.world, f.data
 
 
-def _estimate_of(core: Core | SimCore, field: int) -> WorldArrays:
-    est = core.world_state()
-    return est.field(int(field)) if isinstance(est, BatchWorldArrays) else est
+def _estimate_of(core: Core, field: int) -> WorldArrays:
+    return core.world_state().field(int(field))
 
 
 def topdown_projection(
-    core: Core | SimCore, width: int = 640, height: int | None = None, *, field: int = 0
+    core: Core, width: int = 640, height: int | None = None, *, field: int = 0
 ) -> FieldProjection:
     """The projection :func:`render_topdown` uses for ``core`` at this size.
 
@@ -467,7 +461,7 @@ def _draw_estimate(img: NDArray[np.uint8], lay: _Layout, world: WorldArrays) -> 
 
 
 def render_topdown(
-    core: Core | SimCore,
+    core: Core,
     width: int = 640,
     height: int | None = None,
     ground_truth: bool = True,
@@ -558,7 +552,7 @@ class CameraRenderer:
 
     def __init__(
         self,
-        core: Core | SimCore,
+        core: Core,
         width: int = 640,
         height: int = 480,
         camera: str | int = "overview",

@@ -74,7 +74,7 @@ class RandomizationConfig:
 
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything a :class:`SimCore` is built from.
+    """Everything a :class:`~envs.core.Core` is built from (every field alike).
 
     Attributes:
         n_blue, n_yellow: robots per team (0-6 each; the packet carries six).

@@ -1,4 +1,4 @@
-"""Simulated SSL-Vision for K fields at once: :class:`envs.vision.VisionModel`, vectorised.
+"""Simulated SSL-Vision for K >= 1 fields at once: the one vision model of the simulator.
 
 :class:`BatchVision` models K independent cameras, one per field, each watching the same
 number ``n`` of robots. Every frame it takes, per selected field, the true ball centre and
@@ -6,12 +6,11 @@ the true robot poses and puts a detection in flight; :meth:`BatchVision.poll` ha
 has reached the host. The per-frame path is a handful of NumPy operations over all selected
 fields: no Python loop over fields or robots.
 
-What is modelled is what :class:`~envs.vision.VisionModel` models (see ``envs/vision.py``):
+What is modelled (see ``envs/vision.py``):
 Gaussian noise on ball and robot positions and on robot yaw (yaw wrapped to [-pi, pi)), the
 projection of a ball in the air onto the plane of a resting ball's centre, independent ball
 and robot misses, a delay from capture to arrival, and the 60 Hz frame cadence
-(:meth:`BatchVision.due`). With a noiseless config the values and the arrival timing equal
-those of K scalar models, float for float.
+(:meth:`BatchVision.due`).
 
 Parameters per field (domain randomisation per episode, :meth:`BatchVision.set_field_params`):
 the ball, robot position and yaw noise sigmas and the total delay (capture to arrival). The
@@ -29,15 +28,12 @@ selected fields draws, in this order:
    ``ball_miss_probability``). Skipped when that probability is zero.
 3. ``rng.random((m, n))``: the robot misses. Skipped when ``robot_miss_probability`` is zero.
 
-The draws of one field therefore depend on which other fields are observed with it. With
-one field the order is the scalar model's (noise, ball miss, robot misses), so a one-field
-batch and a :class:`~envs.vision.VisionModel` seeded alike give the same frames bit for bit;
-with more fields the stream differs from that of K scalar models.
+The draws of one field therefore depend on which other fields are observed with it.
 
 Frames in flight live in a fixed-capacity ring buffer per field, sized from the largest
 delay; it grows (keeping its contents and their order) when a larger delay is set or when a
-field has more frames in flight than it holds. Frames leave a field first in, first out, as
-in the scalar model's queue: after a delay change, a later frame with a shorter delay waits
+field has more frames in flight than it holds. Frames leave a field first in, first out:
+after a delay change, a later frame with a shorter delay waits
 for the earlier ones.
 
 Missed detections carry NaN values (and ``False`` in the ``*_seen`` masks), so no true value
@@ -54,7 +50,7 @@ the same frames bit for bit (a test checks it). The C backend reuses its output:
 arrays of the :class:`VisionFrames` a :meth:`BatchVision.poll` returns are overwritten by
 the next poll (use :meth:`VisionFrames.copy` to keep one).
 
-Not modelled (as in the scalar model): several cameras, field-of-view edges, occlusion, false
+Not modelled: several cameras, field-of-view edges, occlusion, false
 ball blobs, timing jitter, misidentified robots. There is no "no ball on the field" input: a
 ball is always passed to :meth:`BatchVision.observe` (use the miss mask to hide it).
 """
@@ -316,7 +312,7 @@ class BatchVision:
 
     def due(self, t: np.ndarray | float, fields: np.ndarray | None = None) -> np.ndarray:
         """(m,) bool: whether a camera frame is due at ``t`` (one frame period since the
-        field's last capture, or none since reset), as :meth:`VisionModel.due`."""
+        field's last capture, or none since reset)."""
         f = self._select(fields)
         last = self._last_capture[f]
         # NaN (never captured) compares False, so the negation makes it due
@@ -366,8 +362,7 @@ class BatchVision:
                 bxy = np.where(air[:, None], cam + (bxy - cam) * scale, bxy)
         rng = self._rng
         if self._noisy:
-            # the scaled noise plus the truth: float addition commutes, so this is the
-            # scalar model's ``truth + noise * sigma`` bit for bit
+            # the scaled noise plus the truth (float addition commutes: truth + noise * sigma)
             meas = rng.standard_normal((m, n + 1, 3))
             meas *= self._scale if all_fields else self._scale[f]
             meas[:, 1:] += pose

@@ -15,8 +15,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.batch import BatchCore
-from envs.core import RandomizationConfig, SimConfig
+from envs.core import Core, RandomizationConfig, SimConfig
 from firmware_model.config import radio_preset
 from host.action import ActionConfig, actions_to_command_rows
 from tests.native import require_frame_library
@@ -40,7 +39,7 @@ class _Recorder:
     """Wraps a core's ``radio_queue.stage``: what it staged, and how the frames in flight
     looked (the core's fused one-call step is turned off so that the stage is seen)."""
 
-    def __init__(self, core: BatchCore) -> None:
+    def __init__(self, core: Core) -> None:
         self.core = core.radio_queue
         self.commands = core.commands
         self.stage = core.radio_queue.stage
@@ -76,8 +75,8 @@ def _layout(rng: np.random.Generator, m: int, n: int) -> tuple[np.ndarray, np.nd
     return poses, np.c_[rng.uniform(-1.0, 1.0, (m, 2)), np.full(m, 0.0215)]
 
 
-def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[BatchCore, _Recorder]:
-    core = BatchCore(cfg, k, np.random.default_rng(3), backend=backend)
+def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[Core, _Recorder]:
+    core = Core(cfg, k, np.random.default_rng(3), backend=backend)
     n = core.n_robots
     rng = np.random.default_rng(1)
     randomized = cfg.randomization.active
@@ -98,7 +97,7 @@ def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[BatchCore, 
     return core, rec
 
 
-def _compare(a: BatchCore, b: BatchCore, ra: _Recorder, rb: _Recorder) -> None:
+def _compare(a: Core, b: Core, ra: _Recorder, rb: _Recorder) -> None:
     assert len(ra.log) == len(rb.log)
     for frame, (x, y) in enumerate(zip(ra.log, rb.log, strict=True)):
         for u, v in zip(x, y, strict=True):
@@ -131,7 +130,7 @@ def _compare(a: BatchCore, b: BatchCore, ra: _Recorder, rb: _Recorder) -> None:
 def test_c_pipeline_equals_numpy(radio: str, n_blue: int, n_yellow: int) -> None:
     cfg = SimConfig(n_blue=n_blue, n_yellow=n_yellow, radio=RADIOS[radio])
     k, frames = 5, 150
-    (a, ra), (b, rb) = _run("numpy", cfg, k, frames), _run("c", cfg, k, frames)
+    (a, ra), (b, rb) = _run("python", cfg, k, frames), _run("c", cfg, k, frames)
     assert a.vision.backend == "numpy" and b.vision.backend == "c"
     assert a.radio_queue._queue is None and b.radio_queue._queue is not None
     assert a.backend == "python" and b.backend == "c"
@@ -155,7 +154,7 @@ def test_c_pipeline_equals_numpy_with_randomisation() -> None:
         radio=RADIOS["noisy"],
         randomization=RandomizationConfig.typical(),
     )
-    (a, ra), (b, rb) = _run("numpy", cfg, 4, 120), _run("c", cfg, 4, 120)
+    (a, ra), (b, rb) = _run("python", cfg, 4, 120), _run("c", cfg, 4, 120)
     assert len(set(b.radio.latency_ms.tolist())) > 1
     _compare(a, b, ra, rb)
 
@@ -163,16 +162,16 @@ def test_c_pipeline_equals_numpy_with_randomisation() -> None:
 def test_backend_argument() -> None:
     cfg = SimConfig()
     with pytest.raises(ValueError, match="backend"):
-        BatchCore(cfg, 1, np.random.default_rng(0), backend="cuda")
-    core = BatchCore(cfg, 1, np.random.default_rng(0))
+        Core(cfg, 1, np.random.default_rng(0), backend="cuda")
+    core = Core(cfg, 1, np.random.default_rng(0))
     assert core.vision.backend == "c" and core.radio_queue._queue is not None
 
 
 def test_core_keeps_no_vision_output() -> None:
-    """BatchCore and its tracker copy what they need from a poll: scribbling over the C
+    """Core and its tracker copy what they need from a poll: scribbling over the C
     vision's output buffers after a step changes nothing the core reports."""
     cfg = SimConfig(n_blue=2, n_yellow=1)
-    core = BatchCore(cfg, 3, np.random.default_rng(0), backend="c")
+    core = Core(cfg, 3, np.random.default_rng(0), backend="c")
     poses, balls = _layout(np.random.default_rng(1), 3, 3)
     core.reset(range(3), poses, balls)
     rows = np.zeros((3, 3, 8), np.int32)
@@ -196,7 +195,7 @@ def test_c_stage_equals_numpy_on_crafted_queues(fields: np.ndarray | None) -> No
     flight, empty rings: the C stage picks what the NumPy one picks."""
     cfg = SimConfig(n_blue=2, n_yellow=3)
     k, q = 4, 6
-    cores = [BatchCore(cfg, k, np.random.default_rng(0), backend=b) for b in ("numpy", "c")]
+    cores = [Core(cfg, k, np.random.default_rng(0), backend=b) for b in ("python", "c")]
     rng = np.random.default_rng(5)
     for trial in range(30):
         t = rng.choice([0.0, 0.5, 1.0 / 3.0], k)
