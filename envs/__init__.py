@@ -9,8 +9,8 @@ from __future__ import annotations
 import gymnasium as gym
 
 ENV_IDS: dict[str, str] = {
-    "RoboDragons/DynamicKick-v0": "envs.skills:DynamicKickEnv",
-    "RoboDragons/CirclePass-v0": "envs.skills:CirclePassEnv",
+    "RoboDragons/DynamicKick-v0": "envs.views.skill:DynamicKickEnv",
+    "RoboDragons/CirclePass-v0": "envs.views.skill:CirclePassEnv",
     "ssl_soccer_v0": "envs.ssl_soccer_v0:parallel_env",
 }
 """Env id -> entry point. ``RoboDragons/*`` are Gymnasium ids; ``ssl_soccer_v0`` is
@@ -18,9 +18,10 @@ PettingZoo's parallel env factory."""
 
 
 VECTOR_ENTRY_POINTS: dict[str, str] = {
-    "RoboDragons/DynamicKick-v0": "envs.vector:DynamicKickVectorEnv",
+    "RoboDragons/DynamicKick-v0": "envs.views.skill:DynamicKickVectorEnv",
+    "RoboDragons/CirclePass-v0": "envs.views.skill:CirclePassVectorEnv",
 }
-"""Env id -> batched ``VectorEnv`` (one :class:`~envs.batch.BatchCore` for all fields):
+"""Env id -> batched ``VectorEnv`` (one core for all fields, :mod:`envs.views.skill`):
 ``gymnasium.make_vec(id, num_envs=K, vectorization_mode="vector_entry_point")``."""
 
 

@@ -1,4 +1,5 @@
-"""The Gymnasium skill envs: API checks, seeding, reward terms, start conditions, bad input."""
+"""The Gymnasium skill envs (one-field views): API checks, seeding, reward terms, start
+conditions, bad input."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs  # noqa: F401  (registers the ids)
-from envs.common import go_to_ball
-from envs.skills import CirclePassEnv, DynamicKickEnv
+from envs.priors import go_to_ball
+from envs.views.skill import CirclePassEnv, DynamicKickEnv
 
 IDS = ["RoboDragons/DynamicKick-v0", "RoboDragons/CirclePass-v0"]
 
@@ -122,7 +123,7 @@ def test_dynamic_kick_start_conditions(speed, angle):
     truth = env.core.true_state()
     v = truth.ball[3:5]
     robot = truth.robots[0, :2]
-    line = math.atan2(*(env._target_xy - robot)[::-1])
+    line = math.atan2(*(env.target - robot)[::-1])
     got = (math.atan2(v[1], v[0]) - line + math.pi) % (2 * math.pi) - math.pi
     # the robot moved little during warm-up, so the robot-to-target line barely changed
     assert math.degrees(got) == pytest.approx(angle, abs=3.0)
@@ -163,3 +164,36 @@ def test_forced_full_power_kick_succeeds_when_aimed():
             break
     assert info["kicked"] and info["success"], info
     assert info["kick_speed_m_s"] > 6.0
+
+
+def test_finished_episode_and_bad_actions_raise():
+    env = DynamicKickEnv(max_episode_seconds=2 / 60)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6, np.float32))
+    env.reset(seed=0)
+    for bad, what in ((0.0, "shape"), (None, "numbers"), ("abcdef", "numbers"),
+                      (np.zeros(5), "shape"), (np.zeros((1, 6)), "shape")):  # fmt: skip
+        with pytest.raises(ValueError, match=f"blue_0.*{what}|{what}.*blue_0"):
+            env.step(bad)
+    env.step(np.zeros(6, np.float32))
+    *_, term, trunc, _ = env.step(np.zeros(6, np.float32))
+    assert trunc and not term
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6, np.float32))
+    env.reset()
+    env.step(np.zeros(6, np.float32))  # a new episode steps again
+
+
+def test_horizon_and_success_angle_are_the_stated_figures():
+    """DynamicKick-v0: 4 s (240 frames), kick success within 0.1 rad; CirclePass-v0: 6 s."""
+    env = DynamicKickEnv(ball_speed=0.0, ball_distance_m=1.0)
+    assert env.max_frames == 240
+    env.reset(seed=0)
+    frames = 0
+    while True:
+        frames += 1
+        *_, term, trunc, info = env.step(np.zeros(6, np.float32))
+        if term or trunc:
+            break
+    assert (frames, trunc, info["time_s"]) == (240, True, 4.0)
+    assert CirclePassEnv().max_frames == 360

@@ -7,7 +7,7 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecMonitor
 
-from envs.vector import DynamicKickVectorEnv
+from envs.views.skill import CirclePassVectorEnv, DynamicKickVectorEnv
 from tests.native import require_frame_library
 from train.vec_env import BatchedVecEnv
 

@@ -1,0 +1,274 @@
+"""The throw-in task of section 5 (Fig. 10, Table 4) over K fields: circle around the ball
+and pass to the receiver R*. Config, starts, the receiver's driver, rewards, metrics.
+
+:class:`CirclePassTask` holds the per-field episode state as arrays; the Gymnasium views
+(:mod:`envs.views.skill`) step it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from envs.tasks.base import (
+    Limit,
+    Range,
+    check_horizon,
+    check_number,
+    check_start,
+    check_weights,
+    override,
+    sample_range,
+    unit,
+    wrap,
+)
+from firmware_model.config import FRAME_RATE_HZ
+from firmware_model.packet import ANGULAR_SPEED_MAX_DEG_S
+
+__all__ = ["CirclePassConfig", "CirclePassTask", "CirclePassWeights", "default_config"]
+
+START_LIMITS: dict[str, Limit] = {
+    "rotation_deg": Limit(0.0, 180.0, "deg", "the arc R-B-G; the angle R-B-R* is 180 - it"),
+    "start_distance_mm": Limit(
+        111.0, 1000.0, "mm", "the kicker clear of the ball (89 + 21.5 mm) and within 1 m"
+    ),
+    "receiver_distance_m": Limit(
+        0.3, 5.0, "m", "the receiver clear of the ball and inside the 6 m wide field"
+    ),
+    "ball_x_m": Limit(-4.0, 4.0, "m", "on a touch line, 0.5 m or more from the goal lines"),
+}
+"""Physical range of each start keyword (on the default 9 m x 6 m field)."""
+
+
+@dataclass(frozen=True)
+class CirclePassWeights:
+    """Reward weights by term name (see :class:`CirclePassTask`)."""
+
+    success: float = 10.0
+    pass_error: float = 5.0
+    distance: float = 0.5
+    time: float = -0.01
+
+
+@dataclass(frozen=True)
+class CirclePassConfig:
+    """CirclePass-v0's task: start ranges, success radius, horizon, reward weights.
+
+    Start keywords (each a value or a ``(low, high)`` range; physical range in
+    :data:`START_LIMITS`): ``rotation_deg`` (the paper's θ), ``start_distance_mm``
+    (kicker to ball, centre to centre), ``receiver_distance_m`` (receiver to ball),
+    ``ball_x_m`` (where along the touch line).
+
+    Attributes:
+        receive_radius_m: the pass succeeds when the ball comes this close to the
+            receiver's centre (0.15 m), in (0, 1], below every receiver distance.
+        ball_inset_m: the ball lies this far inside the touch line (0.1 m: the SSL rule),
+            in [0, 0.5].
+        max_episode_seconds: the horizon (6 s: 360 frames).
+        weights: the reward weights.
+    """
+
+    rotation_deg: Range = (130.0, 160.0)
+    start_distance_mm: Range = (119.0, 189.0)
+    receiver_distance_m: Range = (2.0, 3.0)
+    ball_x_m: Range = (-3.0, 3.0)
+    receive_radius_m: float = 0.15
+    ball_inset_m: float = 0.1
+    max_episode_seconds: float = 6.0
+    weights: CirclePassWeights = field(default_factory=CirclePassWeights)
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__
+        for name, limit in START_LIMITS.items():
+            put(self, name, check_start(name, getattr(self, name), limit))
+        radius = check_number("receive_radius_m", self.receive_radius_m, 1e-9, 1.0, "in (0, 1] m")
+        put(self, "receive_radius_m", radius)
+        put(self, "ball_inset_m",
+            check_number("ball_inset_m", self.ball_inset_m, 0.0, 0.5, "in [0, 0.5] m"))  # fmt: skip
+        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
+        check_weights(self.weights)
+        d = self.receiver_distance_m
+        if (min(d) if isinstance(d, tuple) else d) <= radius:
+            raise ValueError(
+                f"receiver_distance_m={d!r} must exceed receive_radius_m={radius!r}: the ball "
+                "would start received"
+            )
+
+    @property
+    def starts(self) -> dict[str, Range]:
+        """The start keywords, in the order they are drawn."""
+        return {name: getattr(self, name) for name in START_LIMITS}
+
+    @property
+    def max_frames(self) -> int:
+        """The horizon in frames."""
+        return int(round(self.max_episode_seconds * FRAME_RATE_HZ))
+
+    def replace(self, **overrides: Any) -> CirclePassConfig:
+        """This config with keyword overrides (weights also as ``reward_<term>_weight``)."""
+        return override(self, overrides)
+
+
+def default_config(**overrides: Any) -> CirclePassConfig:
+    """The default CirclePass-v0 task, with keyword overrides."""
+    return CirclePassConfig().replace(**overrides)
+
+
+def sample_start(rng: np.random.Generator, starts: dict[str, Range], hw: float, inset: float):
+    """One start drawn from ``rng``: poses (2, 3) of kicker and receiver, ball (2,), ball
+    velocity (3,), receiver position (2,), start distance (m).
+
+    The paper's θ is the arc the kicker travels around B from its start bearing to G, the
+    point behind the ball as seen from R*; so R* sits at G's bearing plus pi, and the angle
+    R-B-R* is pi - θ. Kicker start and receiver lie symmetrically about the touch line's
+    inward normal, both inside the field, circling the way that keeps R* towards the
+    field's centre.
+    """
+    s = {k: sample_range(rng, v, k) for k, v in starts.items()}
+    side = 1.0 if rng.random() < 0.5 else -1.0  # which touch line
+    ball = np.array([s["ball_x_m"], side * (hw - inset)])
+    inward = -side * math.pi / 2
+    theta = math.radians(s["rotation_deg"])
+    draw = 1.0 if rng.random() < 0.5 else -1.0  # only when the ball is at x = 0
+    turn = side * (math.copysign(1.0, ball[0]) if ball[0] != 0.0 else draw)
+    phi_r = inward - turn * (math.pi - theta) * 0.5
+    phi_k = phi_r + math.pi - turn * theta
+    r = s["start_distance_mm"] / 1000.0
+    kicker = ball + r * unit(phi_k)
+    receiver = ball + s["receiver_distance_m"] * unit(phi_r)
+    poses = np.array([[kicker[0], kicker[1], phi_k + math.pi],
+                      [receiver[0], receiver[1], phi_r + math.pi]])  # fmt: skip
+    return poses, ball, np.zeros(3), receiver, r
+
+
+class CirclePassTask:
+    """CirclePass-v0 on K fields: episode state, the receiver, rewards, metrics, termination.
+
+    The receiver R* (``blue_1``) holds its place and turns its front to the ball
+    (:meth:`drive`, on the tracker's world).
+
+    Reward terms (``reward_<name>`` in ``info``, weighted by :class:`CirclePassWeights`):
+    ``success`` (the ball within ``receive_radius_m`` of R*), ``pass_error`` (at the kick:
+    ``-error_rad``), ``distance`` (per frame until the kick, minus the kicker's distance
+    from the ball beyond the start distance, per m), ``time`` (per frame until the kick).
+
+    Metrics (Table 4): ``success``, ``kicked``, ``time_s`` (start to pass),
+    ``moving_distance_mm`` (path length until the kick), ``max_distance_mm`` (largest
+    distance from the ball's resting place until the frame before the kick),
+    ``pass_error_rad`` (NaN until the kick).
+
+    Termination: success, a kicked ball that stopped (< 0.05 m/s), or a kicked ball out of
+    the field (beyond the touch lines by 0.05 m).
+    """
+
+    n_teammates = 1
+    term_names = ("success", "pass_error", "distance", "time")
+    metric_names = ("success", "kicked", "time_s", "moving_distance_mm", "max_distance_mm",
+                    "pass_error_rad")  # fmt: skip
+    optional_metrics = ("pass_error_rad",)
+    """Metrics that are NaN in the vector env and None in the one-field env until set."""
+
+    def __init__(self, config: CirclePassConfig, half_length_m: float, half_width_m: float,
+                 n_fields: int) -> None:  # fmt: skip
+        self.config = config
+        self.hl, self.hw = half_length_m, half_width_m
+        w = config.weights
+        self._w = (w.success, w.pass_error, w.distance, w.time)
+        k = n_fields
+        self.target = np.zeros((k, 2))  # the receiver's start
+        self._r = np.zeros(k)
+        self._ball0 = np.zeros((k, 2))
+        self._prev_xy = np.zeros((k, 2))
+        self._moving = np.zeros(k)
+        self._max_dist = np.zeros(k)
+        self._kick_frame = np.full(k, -1, dtype=np.int64)
+        self._pass_error = np.full(k, np.nan)
+        self._zeros = np.zeros(k)
+        self._rows = np.zeros((k, 1, 8), dtype=np.int32)
+        self._rows[..., 0] = 1
+        self._rows[..., 3] = 8  # dribble
+        self._starts = config.starts
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """One field's start: robot poses (2, 3), ball (2,), ball velocity (3,), target (2,),
+        and the start distance (m)."""
+        return sample_start(rng, self._starts, self.hw, self.config.ball_inset_m)
+
+    def drive(self, world: Any) -> np.ndarray:
+        """The receiver's command rows (K, 1, 8): stand, turn the front to the ball at
+        ``3 * bearing error`` rad/s, dribbler at 8 (``RobotCommand.from_si``'s rounding)."""
+        r = world.robots[:, 1]
+        b = world.ball
+        omega = 3.0 * wrap(np.arctan2(b[:, 1] - r[:, 1], b[:, 0] - r[:, 0]) - r[:, 2])
+        angular = np.minimum(np.rint(np.degrees(np.minimum(np.abs(omega), 1e6))),
+                             ANGULAR_SPEED_MAX_DEG_S)  # fmt: skip
+        rows = self._rows
+        rows[:, 0, 5] = angular
+        rows[:, 0, 4] = (omega < 0) & (angular > 0)
+        return rows
+
+    def start(self, fields: np.ndarray, truth: Any, samples: list[tuple]) -> None:
+        """Begin the episodes of ``fields`` from the true state after the core's reset;
+        ``samples`` are their starts (:meth:`sample`)."""
+        self.target[fields] = [s[3] for s in samples]
+        r = [s[4] for s in samples]
+        xy = truth.robots[fields, 0, :2]
+        ball0 = truth.ball[fields, :2]
+        self._r[fields] = r
+        self._prev_xy[fields] = xy
+        self._ball0[fields] = ball0
+        self._moving[fields] = 0.0
+        self._max_dist[fields] = np.hypot(*(xy - ball0).T)
+        self._kick_frame[fields] = -1
+        self._pass_error[fields] = np.nan
+
+    def evaluate(self, truth: Any, kicked: np.ndarray, frames: np.ndarray):
+        """One frame's reward terms, termination and metrics of every field.
+
+        Args:
+            truth: the core's true state after the frame.
+            kicked: (K,) the kicker kicked in the frame.
+            frames: (K,) frames since each episode's start.
+        """
+        ws, we, wd, wt = self._w
+        xy = truth.robots[:, 0, :2]
+        ball = truth.ball
+        before = self._kick_frame < 0  # not kicked before this frame
+        step = np.hypot(xy[:, 0] - self._prev_xy[:, 0], xy[:, 1] - self._prev_xy[:, 1])
+        dist = np.hypot(xy[:, 0] - self._ball0[:, 0], xy[:, 1] - self._ball0[:, 1])
+        self._moving += np.where(before, step, 0.0)
+        np.maximum(self._max_dist, dist, out=self._max_dist, where=before & ~kicked)
+        self._prev_xy = xy.copy()
+        terms = {
+            "success": self._zeros,
+            "pass_error": self._zeros,
+            "distance": np.where(before, -wd * np.maximum(0.0, dist - self._r), 0.0),
+            "time": np.where(before, wt, 0.0),
+        }
+        bvx, bvy = ball[:, 3], ball[:, 4]
+        tx, ty = self.target[:, 0], self.target[:, 1]
+        first = kicked & before
+        if first.any():
+            self._kick_frame[first] = frames[first]
+            err = np.abs(wrap(np.arctan2(bvy, bvx) - np.arctan2(ty - ball[:, 1], tx - ball[:, 0])))
+            self._pass_error[first] = err[first]
+            terms["pass_error"] = np.where(first, -we * err, 0.0)
+        to_receiver = np.hypot(ball[:, 0] - tx, ball[:, 1] - ty)
+        success = to_receiver < self.config.receive_radius_m
+        terms["success"] = ws * success
+        done_kick = self._kick_frame >= 0
+        out = (np.abs(ball[:, 0]) > self.hl) | (np.abs(ball[:, 1]) > self.hw + 0.05)
+        stopped = done_kick & (np.hypot(bvx, bvy) < 0.05)
+        terminated = success | stopped | (out & done_kick)
+        metrics = {
+            "success": success,
+            "kicked": done_kick,
+            "time_s": np.where(done_kick, self._kick_frame, frames) / FRAME_RATE_HZ,
+            "moving_distance_mm": 1000.0 * self._moving,
+            "max_distance_mm": 1000.0 * self._max_dist,
+            "pass_error_rad": self._pass_error.copy(),
+        }
+        return terms, terminated, metrics

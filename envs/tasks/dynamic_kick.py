@@ -1,0 +1,254 @@
+"""The dynamic kick task (paper, section 4, Fig. 7) over K fields: config, starts, rewards.
+
+One robot (``blue_0``) runs after a moving ball while turning its front to the target G,
+and kicks it there. :class:`DynamicKickTask` holds the per-field episode state as arrays;
+the Gymnasium views (:mod:`envs.views.skill`) step it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from envs.tasks.base import (
+    Limit,
+    Range,
+    check_horizon,
+    check_number,
+    check_start,
+    check_weights,
+    override,
+    sample_range,
+    unit,
+    wrap,
+)
+from firmware_model.config import FRAME_RATE_HZ
+
+__all__ = ["DynamicKickConfig", "DynamicKickTask", "DynamicKickWeights", "default_config"]
+
+MAX_BALL_SPEED_M_S = 6.5
+"""The SSL rules' largest ball speed."""
+
+START_LIMITS: dict[str, Limit] = {
+    "ball_speed": Limit(0.0, MAX_BALL_SPEED_M_S, "m/s", "at most the SSL's 6.5 m/s"),
+    "ball_angle_deg": Limit(-180.0, 180.0, "deg", "an angle"),
+    "ball_distance_m": Limit(
+        0.103, 1.0, "m", "from a ball touching the robot's front (81 + 21.5 mm) to 1 m: the "
+        "robot starts 1 m inside the field lines, so the ball starts inside the field"
+    ),
+    "ball_offset_deg": Limit(-180.0, 180.0, "deg", "an angle"),
+    "target_distance_m": Limit(0.5, 8.0, "m", "G at least 0.5 m away and inside the field"),
+    "robot_yaw_deg": Limit(-180.0, 180.0, "deg", "an angle"),
+}
+"""Physical range of each start keyword (on the default 9 m x 6 m field)."""
+
+
+@dataclass(frozen=True)
+class DynamicKickWeights:
+    """Reward weights by term name (see :class:`DynamicKickConfig`)."""
+
+    approach: float = 1.0
+    face: float = 0.5
+    kick: float = 2.0
+    success: float = 10.0
+    time: float = -0.01
+
+
+@dataclass(frozen=True)
+class DynamicKickConfig:
+    """DynamicKick-v0's task: start ranges, success thresholds, horizon, reward weights.
+
+    Start keywords (each a value or a ``(low, high)`` range; physical range in
+    :data:`START_LIMITS`): ``ball_speed`` (m/s, |V_B|), ``ball_angle_deg`` (V_B against the
+    robot-to-target line), ``ball_distance_m`` (robot to ball), ``ball_offset_deg`` (bearing
+    of the ball against the robot-to-target line), ``target_distance_m`` (robot to G),
+    ``robot_yaw_deg`` (heading against the robot-to-target line).
+
+    Attributes:
+        success_angle_rad: a kick succeeds within this angle of the ball-to-G direction
+            (0.1 rad), in (0, pi].
+        min_kick_speed: ... and at least this speed, m/s (1.0), in [0, 10].
+        max_episode_seconds: the horizon (4 s: 240 frames).
+        weights: the reward weights.
+    """
+
+    ball_speed: Range = (0.5, 2.0)
+    ball_angle_deg: Range = (-30.0, 30.0)
+    ball_distance_m: Range = (0.4, 1.0)
+    ball_offset_deg: Range = (-30.0, 30.0)
+    target_distance_m: Range = (2.5, 4.0)
+    robot_yaw_deg: Range = (-90.0, 90.0)
+    success_angle_rad: float = 0.1
+    min_kick_speed: float = 1.0
+    max_episode_seconds: float = 4.0
+    weights: DynamicKickWeights = field(default_factory=DynamicKickWeights)
+
+    def __post_init__(self) -> None:
+        for name, limit in START_LIMITS.items():
+            object.__setattr__(self, name, check_start(name, getattr(self, name), limit))
+        put = object.__setattr__
+        put(self, "success_angle_rad",
+            check_number("success_angle_rad", self.success_angle_rad, 1e-9, math.pi, "in (0, pi]"))  # fmt: skip
+        put(self, "min_kick_speed",
+            check_number("min_kick_speed", self.min_kick_speed, 0.0, 10.0, "in [0, 10] m/s"))  # fmt: skip
+        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
+        check_weights(self.weights)
+
+    @property
+    def starts(self) -> dict[str, Range]:
+        """The start keywords, in the order they are drawn."""
+        return {name: getattr(self, name) for name in START_LIMITS}
+
+    @property
+    def max_frames(self) -> int:
+        """The horizon in frames."""
+        return int(round(self.max_episode_seconds * FRAME_RATE_HZ))
+
+    def replace(self, **overrides: Any) -> DynamicKickConfig:
+        """This config with keyword overrides (weights also as ``reward_<term>_weight``)."""
+        return override(self, overrides)
+
+
+def default_config(**overrides: Any) -> DynamicKickConfig:
+    """The default DynamicKick-v0 task, with keyword overrides."""
+    return DynamicKickConfig().replace(**overrides)
+
+
+def sample_start(rng: np.random.Generator, starts: dict[str, Range], hl: float, hw: float):
+    """One start drawn from ``rng``: robot pose (1, 3), ball (2,), ball velocity (3,), G (2,).
+
+    The robot starts at a random spot at least 1 m inside the field lines; G lies
+    ``target_distance_m`` away in a random direction, 0.5 m inside the lines (after 100
+    draws without a fit: towards the field's centre).
+    """
+    s = {k: sample_range(rng, v, k) for k, v in starts.items()}
+    margin = 0.5
+    for _ in range(100):
+        robot = np.array([rng.uniform(-hl + 1.0, hl - 1.0), rng.uniform(-hw + 1.0, hw - 1.0)])
+        heading = rng.uniform(-math.pi, math.pi)
+        target = robot + s["target_distance_m"] * unit(heading)
+        if abs(target[0]) < hl - margin and abs(target[1]) < hw - margin:
+            break
+    else:
+        heading = math.atan2(-robot[1], -robot[0])
+        target = robot + s["target_distance_m"] * unit(heading)
+    ball = robot + s["ball_distance_m"] * unit(heading + math.radians(s["ball_offset_deg"]))
+    ball_vel = s["ball_speed"] * unit(heading + math.radians(s["ball_angle_deg"]))
+    yaw = heading + math.radians(s["robot_yaw_deg"])
+    pose = np.array([[robot[0], robot[1], yaw]])
+    return pose, ball, np.array([ball_vel[0], ball_vel[1], 0.0]), target
+
+
+class DynamicKickTask:
+    """DynamicKick-v0 on K fields: episode state, reward terms, metrics, termination.
+
+    Reward terms (``reward_<name>`` in ``info``, weighted by :class:`DynamicKickWeights`):
+    ``approach`` (decrease of the robot-ball distance, per m), ``face`` (increase of the
+    cosine of the angle between the robot's front and the direction to G), ``kick`` (at
+    the kick: ``cos(kick direction error)``), ``success`` (once), ``time`` (per frame).
+
+    Metrics: ``success``, ``kicked``, ``time_s``, ``kick_direction_error_rad`` (NaN until
+    the kick), ``kick_speed_m_s``, ``robot_distance_m``.
+
+    Termination: the first kick, or the ball out of the field.
+    """
+
+    n_teammates = 0
+    term_names = ("approach", "face", "kick", "success", "time")
+    metric_names = ("success", "kicked", "time_s", "kick_direction_error_rad",
+                    "kick_speed_m_s", "robot_distance_m")  # fmt: skip
+    optional_metrics = ("kick_direction_error_rad",)
+    """Metrics that are NaN in the vector env and None in the one-field env until set."""
+
+    def __init__(self, config: DynamicKickConfig, half_length_m: float, half_width_m: float,
+                 n_fields: int) -> None:  # fmt: skip
+        self.config = config
+        self.hl, self.hw = half_length_m, half_width_m
+        w = config.weights
+        self._w = (w.approach, w.face, w.kick, w.success, w.time)
+        k = n_fields
+        self.target = np.zeros((k, 2))
+        self._prev_dist = np.zeros(k)
+        self._prev_face = np.zeros(k)
+        self._prev_xy = np.zeros((k, 2))
+        self._travel = np.zeros(k)
+        self._time = np.full(k, w.time)
+        self._zeros = np.zeros(k)
+        self._starts = config.starts
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """One field's start: robot poses (n, 3), ball (2,), ball velocity (3,), target (2,)."""
+        return sample_start(rng, self._starts, self.hl, self.hw)
+
+    def drive(self, world: Any) -> None:
+        """No teammates to drive."""
+        return None
+
+    def _facing(self, r: np.ndarray, target: np.ndarray) -> np.ndarray:
+        d = target - r[:, :2]
+        return np.cos(wrap(np.arctan2(d[:, 1], d[:, 0]) - r[:, 2]))
+
+    def start(self, fields: np.ndarray, truth: Any, samples: list[tuple]) -> None:
+        """Begin the episodes of ``fields`` from the true state after the core's reset;
+        ``samples`` are their starts (:meth:`sample`)."""
+        self.target[fields] = [s[3] for s in samples]
+        r = truth.robots[fields, 0]
+        xy = r[:, :2]
+        self._prev_dist[fields] = np.hypot(*(truth.ball[fields, :2] - xy).T)
+        self._prev_face[fields] = self._facing(r, self.target[fields])
+        self._travel[fields] = 0.0
+        self._prev_xy[fields] = xy
+
+    def evaluate(self, truth: Any, kicked: np.ndarray, frames: np.ndarray):
+        """One frame's reward terms, termination and metrics of every field.
+
+        Args:
+            truth: the core's true state after the frame.
+            kicked: (K,) the robot kicked in the frame.
+            frames: (K,) frames since each episode's start.
+        """
+        r = truth.robots[:, 0]
+        ball = truth.ball
+        xy = r[:, :2]
+        dist = np.hypot(ball[:, 0] - xy[:, 0], ball[:, 1] - xy[:, 1])
+        step = np.hypot(*(xy - self._prev_xy).T)
+        face = self._facing(r, self.target)
+        self._travel += step
+        self._prev_xy = xy.copy()
+        wa, wf, wk, ws, _ = self._w
+        terms = {
+            "approach": wa * (self._prev_dist - dist),
+            "face": wf * (face - self._prev_face),
+            "kick": self._zeros,
+            "success": self._zeros,
+            "time": self._time,
+        }
+        self._prev_dist, self._prev_face = dist, face
+        err = speed = self._zeros
+        success = kicked
+        if kicked.any():
+            t = self.target
+            err = np.abs(wrap(np.arctan2(ball[:, 4], ball[:, 3])
+                              - np.arctan2(t[:, 1] - ball[:, 1], t[:, 0] - ball[:, 0])))  # fmt: skip
+            speed = np.hypot(ball[:, 3], ball[:, 4])
+            cfg = self.config
+            success = kicked & (err < cfg.success_angle_rad) & (speed >= cfg.min_kick_speed)
+            terms["kick"] = np.where(kicked, wk * np.cos(err), 0.0)
+            terms["success"] = ws * success
+            err = np.where(kicked, err, np.nan)
+            speed = np.where(kicked, speed, 0.0)
+        else:
+            err = np.full(kicked.shape, np.nan)
+        out = (np.abs(ball[:, 0]) > self.hl) | (np.abs(ball[:, 1]) > self.hw)
+        metrics = {
+            "success": success,
+            "kicked": kicked,
+            "time_s": frames / FRAME_RATE_HZ,
+            "kick_direction_error_rad": err,
+            "kick_speed_m_s": speed,
+            "robot_distance_m": self._travel.copy(),
+        }
+        return terms, kicked | out, metrics
