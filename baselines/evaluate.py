@@ -32,7 +32,7 @@ def _resolve(name: str, env_id: str, env_kwargs: dict[str, Any]):
     """(env, action function) for a skill name, ``zero``, ``random`` or a policy path."""
     import gymnasium as gym
 
-    from envs.common import known_priors
+    from envs.priors import known_priors
 
     factories = known_priors()
     if name in factories:

@@ -30,6 +30,8 @@ def run_grid(
 
     from baselines.evaluate import evaluate
 
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
     grid: dict[str, dict[str, Any]] = {}
     cells = [(s, a) for s in speeds for a in angles]
     for speed, angle in tqdm(cells, desc="kicktable", disable=not progress):
@@ -76,7 +78,7 @@ def profile_run(seed: int, speed: float, angle: float) -> dict[str, Any]:
         "RoboDragons/DynamicKick-v0", prior=skill, ball_speed=speed, ball_angle_deg=angle
     )
     env.reset(seed=seed)
-    core = env.unwrapped.core
+    core = env.unwrapped.core  # one field: field 0 of the K-field core
     zeros = np.zeros(6, np.float32)
     plan, t0, samples = None, None, []
     done = False
@@ -84,8 +86,8 @@ def profile_run(seed: int, speed: float, angle: float) -> dict[str, Any]:
         _, _, term, trunc, info = env.step(zeros)
         done = term or trunc
         if plan is None and skill.plan is not None and skill.plan.ok:
-            plan, t0 = skill.plan, core.t
-        samples.append((core.t, *core.true_state().robots[0, 3:5]))
+            plan, t0 = skill.plan, float(core.t[0])
+        samples.append((float(core.t[0]), *core.true_state().robots[0, 0, 3:5]))
     env.close()
     if plan is None:
         raise RuntimeError(f"seed {seed}: the skill never made a dynamic plan")

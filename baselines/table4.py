@@ -52,7 +52,7 @@ def run_cell(skill: str, angle: float, distance_mm: float, episodes: int, seed: 
 
     import envs  # noqa: F401
     from baselines.evaluate import summarise
-    from envs.common import known_priors
+    from envs.priors import known_priors
 
     env = gym.make(
         "RoboDragons/CirclePass-v0",
@@ -64,18 +64,18 @@ def run_cell(skill: str, angle: float, distance_mm: float, episodes: int, seed: 
     finals, paths = [], []
     for ep in range(episodes):
         env.reset(seed=seed + ep)
-        core = env.unwrapped.core
-        path = [core.true_state().robots[0, :2].copy()]
-        ball0 = core.true_state().ball[:2].copy()
+        core = env.unwrapped.core  # one field: field 0 of the K-field core
+        path = [core.true_state().robots[0, 0, :2].copy()]
+        ball0 = core.true_state().ball[0, :2].copy()
         done = False
         info: dict[str, Any] = {}
         while not done:
             _, _, term, trunc, info = env.step(zeros)
             done = term or trunc
             if record_path and not info.get("kicked", False):
-                path.append(core.true_state().robots[0, :2].copy())
+                path.append(core.true_state().robots[0, 0, :2].copy())
         finals.append({k: v for k, v in info.items() if not k.startswith("reward_")})
-        paths.append((np.array(path) - ball0, env.unwrapped._receiver_xy - ball0))
+        paths.append((np.array(path) - ball0, env.unwrapped.target - ball0))
     env.close()
     out = summarise(finals)
     if record_path:
@@ -94,6 +94,9 @@ def best_cell(cells: dict[int, dict[str, Any]]) -> int:
 
 def table4(episodes: int, seed: int, progress: bool = True) -> dict[str, Any]:
     from tqdm import tqdm
+
+    if episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {episodes}")
 
     grid: dict[str, dict[str, dict[int, dict[str, Any]]]] = {}
     jobs = [(a, name, d) for a in ANGLES for name in ALGORITHMS for d in DISTANCES_MM]

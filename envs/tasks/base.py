@@ -137,16 +137,27 @@ def override(config: C, overrides: Mapping[str, Any]) -> C:
             plain[key] = value
         else:
             known = sorted(fields | set(weight_names))
-            raise TypeError(f"{type(config).__name__} got an unknown keyword {key!r}; known: {known}")
+            raise TypeError(
+                f"{type(config).__name__} got an unknown keyword {key!r}; known: {known}"
+            )
     if flat:
         base = plain.get("weights", weights)
         plain["weights"] = dataclasses.replace(base, **flat)
     return dataclasses.replace(config, **plain) if plain else config
 
 
+def const(value: float) -> np.ndarray:
+    """A 0-d float64 array: NumPy combines it with an array in about a third of the time
+    it takes for a Python float (same result, bit for bit)."""
+    return np.array(value, dtype=np.float64)
+
+
+_PI, _TWO_PI = const(math.pi), const(TWO_PI)
+
+
 def wrap(angle: np.ndarray) -> np.ndarray:
     """Angles wrapped to ``[-pi, pi)`` (the scalar envs' ``(a + pi) % 2pi - pi``, bit for bit)."""
-    return np.mod(angle + math.pi, TWO_PI) - math.pi
+    return np.mod(angle + _PI, _TWO_PI) - _PI
 
 
 def unit(angle: float) -> np.ndarray:

@@ -20,6 +20,7 @@ from envs.tasks.base import (
     check_number,
     check_start,
     check_weights,
+    const,
     override,
     sample_range,
     unit,
@@ -176,7 +177,14 @@ class CirclePassTask:
         self.config = config
         self.hl, self.hw = half_length_m, half_width_m
         w = config.weights
-        self._w = (w.success, w.pass_error, w.distance, w.time)
+        self._w = (const(w.success), const(-w.pass_error), const(-w.distance), const(w.time))
+        self._hl, self._hw_out = const(half_length_m), const(half_width_m + 0.05)
+        self._radius, self._stop, self._mm = (
+            const(config.receive_radius_m),
+            const(0.05),
+            const(1000.0),
+        )
+        self._zero, self._rate = const(0.0), const(FRAME_RATE_HZ)
         k = n_fields
         self.target = np.zeros((k, 2))  # the receiver's start
         self._r = np.zeros(k)
@@ -187,6 +195,7 @@ class CirclePassTask:
         self._kick_frame = np.full(k, -1, dtype=np.int64)
         self._pass_error = np.full(k, np.nan)
         self._zeros = np.zeros(k)
+        self._zeros.flags.writeable = False  # handed out every frame
         self._rows = np.zeros((k, 1, 8), dtype=np.int32)
         self._rows[..., 0] = 1
         self._rows[..., 3] = 8  # dribble
@@ -220,9 +229,13 @@ class CirclePassTask:
         self._r[fields] = r
         self._prev_xy[fields] = xy
         self._ball0[fields] = ball0
+        # new arrays: the old ones may be in the last step's info
+        self._moving = self._moving.copy()
         self._moving[fields] = 0.0
+        self._max_dist = self._max_dist.copy()
         self._max_dist[fields] = np.hypot(*(xy - ball0).T)
         self._kick_frame[fields] = -1
+        self._pass_error = self._pass_error.copy()
         self._pass_error[fields] = np.nan
 
     def evaluate(self, truth: Any, kicked: np.ndarray, frames: np.ndarray):
@@ -233,42 +246,43 @@ class CirclePassTask:
             kicked: (K,) the kicker kicked in the frame.
             frames: (K,) frames since each episode's start.
         """
-        ws, we, wd, wt = self._w
+        ws, wne, wnd, wt = self._w  # the pass error's and the distance's weights negated
+        zero = self._zero
         xy = truth.robots[:, 0, :2]
         ball = truth.ball
         before = self._kick_frame < 0  # not kicked before this frame
-        step = np.hypot(xy[:, 0] - self._prev_xy[:, 0], xy[:, 1] - self._prev_xy[:, 1])
-        dist = np.hypot(xy[:, 0] - self._ball0[:, 0], xy[:, 1] - self._ball0[:, 1])
-        self._moving += np.where(before, step, 0.0)
-        np.maximum(self._max_dist, dist, out=self._max_dist, where=before & ~kicked)
-        self._prev_xy = xy.copy()
+        moved, off = xy - self._prev_xy, xy - self._ball0
+        step, dist = np.hypot(moved[:, 0], moved[:, 1]), np.hypot(off[:, 0], off[:, 1])
+        self._moving = self._moving + np.where(before, step, zero)
+        self._max_dist = np.where(
+            before & ~kicked, np.maximum(self._max_dist, dist), self._max_dist
+        )
+        self._prev_xy = xy  # truth is new every frame
         terms = {
             "success": self._zeros,
             "pass_error": self._zeros,
-            "distance": np.where(before, -wd * np.maximum(0.0, dist - self._r), 0.0),
-            "time": np.where(before, wt, 0.0),
+            "distance": np.where(before, wnd * np.maximum(zero, dist - self._r), zero),
+            "time": np.where(before, wt, zero),
         }
         bvx, bvy = ball[:, 3], ball[:, 4]
         tx, ty = self.target[:, 0], self.target[:, 1]
         first = kicked & before
-        if first.any():
-            self._kick_frame[first] = frames[first]
+        if np.count_nonzero(first):
+            self._kick_frame = np.where(first, frames, self._kick_frame)
             err = np.abs(wrap(np.arctan2(bvy, bvx) - np.arctan2(ty - ball[:, 1], tx - ball[:, 0])))
-            self._pass_error[first] = err[first]
-            terms["pass_error"] = np.where(first, -we * err, 0.0)
-        to_receiver = np.hypot(ball[:, 0] - tx, ball[:, 1] - ty)
-        success = to_receiver < self.config.receive_radius_m
+            self._pass_error = np.where(first, err, self._pass_error)
+            terms["pass_error"] = np.where(first, wne * err, zero)
+        success = np.hypot(ball[:, 0] - tx, ball[:, 1] - ty) < self._radius
         terms["success"] = ws * success
         done_kick = self._kick_frame >= 0
-        out = (np.abs(ball[:, 0]) > self.hl) | (np.abs(ball[:, 1]) > self.hw + 0.05)
-        stopped = done_kick & (np.hypot(bvx, bvy) < 0.05)
-        terminated = success | stopped | (out & done_kick)
+        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw_out)
+        stopped = done_kick & (np.hypot(bvx, bvy) < self._stop)
         metrics = {
             "success": success,
             "kicked": done_kick,
-            "time_s": np.where(done_kick, self._kick_frame, frames) / FRAME_RATE_HZ,
-            "moving_distance_mm": 1000.0 * self._moving,
-            "max_distance_mm": 1000.0 * self._max_dist,
-            "pass_error_rad": self._pass_error.copy(),
+            "time_s": np.where(done_kick, self._kick_frame, frames) / self._rate,
+            "moving_distance_mm": self._mm * self._moving,
+            "max_distance_mm": self._mm * self._max_dist,
+            "pass_error_rad": self._pass_error,
         }
-        return terms, terminated, metrics
+        return terms, success | stopped | (out & done_kick), metrics

@@ -20,6 +20,7 @@ from envs.tasks.base import (
     check_number,
     check_start,
     check_weights,
+    const,
     override,
     sample_range,
     unit,
@@ -36,8 +37,11 @@ START_LIMITS: dict[str, Limit] = {
     "ball_speed": Limit(0.0, MAX_BALL_SPEED_M_S, "m/s", "at most the SSL's 6.5 m/s"),
     "ball_angle_deg": Limit(-180.0, 180.0, "deg", "an angle"),
     "ball_distance_m": Limit(
-        0.103, 1.0, "m", "from a ball touching the robot's front (81 + 21.5 mm) to 1 m: the "
-        "robot starts 1 m inside the field lines, so the ball starts inside the field"
+        0.103,
+        1.0,
+        "m",
+        "from a ball touching the robot's front (81 + 21.5 mm) to 1 m: the "
+        "robot starts 1 m inside the field lines, so the ball starts inside the field",
     ),
     "ball_offset_deg": Limit(-180.0, 180.0, "deg", "an angle"),
     "target_distance_m": Limit(0.5, 8.0, "m", "G at least 0.5 m away and inside the field"),
@@ -90,10 +94,12 @@ class DynamicKickConfig:
         for name, limit in START_LIMITS.items():
             object.__setattr__(self, name, check_start(name, getattr(self, name), limit))
         put = object.__setattr__
-        put(self, "success_angle_rad",
-            check_number("success_angle_rad", self.success_angle_rad, 1e-9, math.pi, "in (0, pi]"))  # fmt: skip
-        put(self, "min_kick_speed",
-            check_number("min_kick_speed", self.min_kick_speed, 0.0, 10.0, "in [0, 10] m/s"))  # fmt: skip
+        angle = check_number(
+            "success_angle_rad", self.success_angle_rad, 1e-9, math.pi, "in (0, pi]"
+        )
+        put(self, "success_angle_rad", angle)
+        speed = check_number("min_kick_speed", self.min_kick_speed, 0.0, 10.0, "in [0, 10] m/s")
+        put(self, "min_kick_speed", speed)
         put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
         check_weights(self.weights)
 
@@ -142,6 +148,11 @@ def sample_start(rng: np.random.Generator, starts: dict[str, Range], hl: float, 
     return pose, ball, np.array([ball_vel[0], ball_vel[1], 0.0]), target
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
 class DynamicKickTask:
     """DynamicKick-v0 on K fields: episode state, reward terms, metrics, termination.
 
@@ -168,15 +179,17 @@ class DynamicKickTask:
         self.config = config
         self.hl, self.hw = half_length_m, half_width_m
         w = config.weights
-        self._w = (w.approach, w.face, w.kick, w.success, w.time)
+        self._w = tuple(map(const, (w.approach, w.face, w.kick, w.success, w.time)))
         k = n_fields
         self.target = np.zeros((k, 2))
         self._prev_dist = np.zeros(k)
         self._prev_face = np.zeros(k)
         self._prev_xy = np.zeros((k, 2))
         self._travel = np.zeros(k)
-        self._time = np.full(k, w.time)
-        self._zeros = np.zeros(k)
+        # constant terms and metrics, handed out every frame: read-only
+        self._time, self._zeros, self._nan = (_frozen(np.full(k, v)) for v in (w.time, 0.0, np.nan))
+        self._hl, self._hw = const(half_length_m), const(half_width_m)
+        self._rate = const(FRAME_RATE_HZ)
         self._starts = config.starts
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -199,6 +212,7 @@ class DynamicKickTask:
         xy = r[:, :2]
         self._prev_dist[fields] = np.hypot(*(truth.ball[fields, :2] - xy).T)
         self._prev_face[fields] = self._facing(r, self.target[fields])
+        self._travel = self._travel.copy()  # the old one may be in the last step's info
         self._travel[fields] = 0.0
         self._prev_xy[fields] = xy
 
@@ -213,11 +227,12 @@ class DynamicKickTask:
         r = truth.robots[:, 0]
         ball = truth.ball
         xy = r[:, :2]
-        dist = np.hypot(ball[:, 0] - xy[:, 0], ball[:, 1] - xy[:, 1])
-        step = np.hypot(*(xy - self._prev_xy).T)
+        to_ball = ball[:, :2] - xy
+        moved = xy - self._prev_xy
+        dist = np.hypot(to_ball[:, 0], to_ball[:, 1])
+        self._travel = self._travel + np.hypot(moved[:, 0], moved[:, 1])
         face = self._facing(r, self.target)
-        self._travel += step
-        self._prev_xy = xy.copy()
+        self._prev_xy = xy  # truth is new every frame
         wa, wf, wk, ws, _ = self._w
         terms = {
             "approach": wa * (self._prev_dist - dist),
@@ -227,12 +242,11 @@ class DynamicKickTask:
             "time": self._time,
         }
         self._prev_dist, self._prev_face = dist, face
-        err = speed = self._zeros
-        success = kicked
-        if kicked.any():
+        err, speed, success = self._nan, self._zeros, kicked
+        if np.count_nonzero(kicked):
             t = self.target
-            err = np.abs(wrap(np.arctan2(ball[:, 4], ball[:, 3])
-                              - np.arctan2(t[:, 1] - ball[:, 1], t[:, 0] - ball[:, 0])))  # fmt: skip
+            bearing = np.arctan2(t[:, 1] - ball[:, 1], t[:, 0] - ball[:, 0])
+            err = np.abs(wrap(np.arctan2(ball[:, 4], ball[:, 3]) - bearing))
             speed = np.hypot(ball[:, 3], ball[:, 4])
             cfg = self.config
             success = kicked & (err < cfg.success_angle_rad) & (speed >= cfg.min_kick_speed)
@@ -240,15 +254,13 @@ class DynamicKickTask:
             terms["success"] = ws * success
             err = np.where(kicked, err, np.nan)
             speed = np.where(kicked, speed, 0.0)
-        else:
-            err = np.full(kicked.shape, np.nan)
-        out = (np.abs(ball[:, 0]) > self.hl) | (np.abs(ball[:, 1]) > self.hw)
+        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw)
         metrics = {
             "success": success,
             "kicked": kicked,
-            "time_s": frames / FRAME_RATE_HZ,
+            "time_s": frames / self._rate,
             "kick_direction_error_rad": err,
             "kick_speed_m_s": speed,
-            "robot_distance_m": self._travel.copy(),
+            "robot_distance_m": self._travel,
         }
         return terms, kicked | out, metrics

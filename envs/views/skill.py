@@ -174,6 +174,9 @@ class SkillVectorEnv(VectorEnv):
         self._agent_ids = self.core.robot_ids[:1].copy()
         self._targets = self.task.target[:, None, :]  # a view: the task updates it in place
         self._frames = np.zeros(k, dtype=np.int64)
+        self._one = np.array(1, dtype=np.int64)
+        self._max = np.array(self.max_frames, dtype=np.int64)
+        self._scale = np.array(self.residual_scale)
         self._prior_actions = np.zeros((k, 1, ACTION_SIZE))
         self._all = np.arange(k)
         self._term_keys = [(f"reward_{n}", n) for n in task_type.term_names]
@@ -232,7 +235,7 @@ class SkillVectorEnv(VectorEnv):
     def _kicked(self) -> np.ndarray:
         """(K,) whether the controlled robot (row 0) kicked in the last frame."""
         out = np.zeros(self.num_envs, dtype=bool)
-        if self.core.kicked.any():
+        if np.count_nonzero(self.core.kicked):
             for kick in self.core.kicks:
                 if kick[1] == 0:
                     out[kick[0]] = True
@@ -243,17 +246,17 @@ class SkillVectorEnv(VectorEnv):
         ``(obs, reward, terminated, truncated, terms, metrics)``."""
         a = acts[:, None, :]
         if self.priors is not None:
-            a = self._prior_actions + self.residual_scale * a
+            a = self._prior_actions + self._scale * a
         rows = actions_to_command_rows(a, self._agent_ids, self.action_config)
         driven = self.task.drive(self._world)
         if driven is not None:
             rows = np.concatenate((rows, driven), axis=1)
         self.core.step(rows)
-        self._frames += 1
+        self._frames = self._frames + self._one  # a new array: the last is in infos
         terms, terminated, metrics = self.task.evaluate(
             self.core.true_state(), self._kicked(), self._frames
         )
-        truncated = ~terminated & (self._frames >= self.max_frames)
+        truncated = ~terminated & (self._frames >= self._max)
         reward = sum(terms.values())
         self._world = self.core.world_state()
         return self._observe(), reward, terminated, truncated, terms, metrics
@@ -272,7 +275,7 @@ class SkillVectorEnv(VectorEnv):
         infos: dict[str, Any] = {key: terms[n] for key, n in self._term_keys}
         infos.update(metrics)
         done = terminated | truncated
-        if done.any():
+        if np.count_nonzero(done):
             ended = np.flatnonzero(done)
             final_obs = np.empty(k, dtype=object)
             for i in ended.tolist():
@@ -301,7 +304,10 @@ class SkillEnv(gym.Env):
         config: the task's config; ``task`` its state; ``target`` the target point (2,).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FRAME_RATE_HZ}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": FRAME_RATE_HZ,
+    }
     vector_type: ClassVar[type[SkillVectorEnv]]
 
     def __init__(self, *, render_mode: str | None = None, **kwargs: Any) -> None:
@@ -486,4 +492,3 @@ class CirclePassEnv(SkillEnv):
     """
 
     vector_type = CirclePassVectorEnv
-

@@ -98,3 +98,12 @@ def test_kicktable_writes_grid(tmp_path):
     assert main(argv) == 0
     grid = json.loads(path.read_text())
     assert grid["1"]["0"]["episodes"] == 2
+
+
+def test_skill_tables_refuse_bad_arguments():
+    with pytest.raises(ValueError, match="--episodes"):
+        main(["table4", "--episodes", "0", "--no-progress"])
+    with pytest.raises(ValueError, match="--episodes"):
+        main(["kicktable", "--episodes", "0", "--no-progress"])
+    with pytest.raises(ValueError, match=r"ball_speed=-1.0 .*\[0, 6.5\] m/s"):
+        main(["kicktable", "--speeds", "-1", "--angles", "0", "--episodes", "1", "--no-progress"])

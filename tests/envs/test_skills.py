@@ -92,7 +92,7 @@ def test_out_of_range_actions_follow_the_packet_clamp():
     env.reset(seed=0)
     for _ in range(60):
         env.step(np.array([5.0, 0, 0, -1, -1, -1], np.float32))
-    v = env.core.true_state().robots[0, 3:5]
+    v = env.core.true_state().field(0).robots[0, 3:5]
     assert np.hypot(*v) <= 4.095 + 0.05  # never faster than the packet's 4095 mm/s
 
 
@@ -100,7 +100,7 @@ def test_out_of_range_actions_follow_the_packet_clamp():
 def test_circle_pass_start_conditions(rotation, start):
     env = CirclePassEnv(rotation_deg=rotation, start_distance_mm=start)
     env.reset(seed=3)
-    truth = env.core.true_state()
+    truth = env.core.true_state().field(0)
     ball, kicker, receiver = truth.ball[:2], truth.robots[0, :2], truth.robots[1, :2]
     assert np.hypot(*(kicker - ball)) * 1000 == pytest.approx(start, abs=3.0)
     # the arc from the kicker's bearing to G (behind the ball, opposite the receiver) is theta
@@ -120,7 +120,7 @@ def test_dynamic_kick_start_conditions(speed, angle):
     env = DynamicKickEnv(ball_speed=speed, ball_angle_deg=angle, ball_offset_deg=0.0)
     env.reset(seed=5)
     # the layout was drawn before the warm-up frames; check the drawn velocity direction
-    truth = env.core.true_state()
+    truth = env.core.true_state().field(0)
     v = truth.ball[3:5]
     robot = truth.robots[0, :2]
     line = math.atan2(*(env.target - robot)[::-1])
@@ -135,10 +135,14 @@ def test_residual_prior_with_zero_residual_follows_the_prior():
     obs, _ = env.reset(seed=2)
     spec = env.obs_spec
     assert spec.prior and obs.shape == (spec.size,)
-    d0 = np.hypot(*(env.core.true_state().ball[:2] - env.core.true_state().robots[0, :2]))
+    d0 = np.hypot(
+        *(env.core.true_state().field(0).ball[:2] - env.core.true_state().field(0).robots[0, :2])
+    )
     for _ in range(60):
         obs, *_ = env.step(np.zeros(6, np.float32))
-    d1 = np.hypot(*(env.core.true_state().ball[:2] - env.core.true_state().robots[0, :2]))
+    d1 = np.hypot(
+        *(env.core.true_state().field(0).ball[:2] - env.core.true_state().field(0).robots[0, :2])
+    )
     assert d1 < d0 - 0.5
     # the prior block of the observation is the prior's command as an action
     prior_block = obs[spec.slices()["prior"]]

@@ -132,9 +132,10 @@ def test_circle_pass_terms_by_weight():
     ball[:, 3:5] = [[3.0, 0.3], [3.0, 0.0]]  # the kick
     terms, _, m = task.evaluate(_truth(robots, ball), np.ones(2, bool), np.full(2, 2))
     np.testing.assert_allclose(terms["pass_error"], [-5.0 * math.atan2(0.3, 3.0), 0.0], atol=1e-12)
-    assert terms["time"].tolist() == [0.0, 0.0] and m["kicked"].all()
+    assert terms["time"].tolist() == [-0.01, -0.01] and m["kicked"].all()  # the kick's frame
     assert m["max_distance_mm"][0] == pytest.approx(350)  # the kick frame is not counted
     ball[1, :2] = [1.9, 0.0]  # the ball reaches the receiver on field 1
     terms, terminated, m = task.evaluate(_truth(robots, ball), np.zeros(2, bool), np.full(2, 3))
     assert terms["success"].tolist() == [0.0, 10.0] and terminated.tolist() == [False, True]
+    assert terms["time"].tolist() == [0.0, 0.0] and terms["distance"].tolist() == [0.0, 0.0]
     assert m["time_s"].tolist() == [2 / 60, 2 / 60]  # start to the pass

@@ -60,3 +60,19 @@ def test_ppo_learns_on_it():
     model.learn(total_timesteps=8 * 32 * 2)
     assert model.num_timesteps >= 512
     assert len(model.ep_info_buffer) > 0  # VecMonitor saw whole episodes end
+
+
+def test_circle_pass_on_many_fields_under_sb3():
+    vec = BatchedVecEnv(CirclePassVectorEnv(4, max_episode_seconds=0.5), info_keys=("kicked",))
+    vec.seed(3)
+    obs = vec.reset()
+    ends = 0
+    for _ in range(45):
+        obs, reward, done, infos = vec.step(np.zeros((4, 6), np.float32))
+        assert [set(i) >= {"kicked"} for i in infos] == [True] * 4
+        for i in np.flatnonzero(done):
+            ends += 1
+            assert infos[i]["TimeLimit.truncated"] and not infos[i]["success"]
+            assert {"reward_distance", "moving_distance_mm", "pass_error_rad"} <= set(infos[i])
+    assert ends == 4  # every field truncated once at 30 frames (nothing kicks)
+    vec.close()
