@@ -1,6 +1,6 @@
 """stable-baselines3's ``VecEnv`` over a batched Gymnasium ``VectorEnv``.
 
-SB3 steps its own ``VecEnv`` interface; our batched envs (:mod:`envs.vector`) are Gymnasium
+SB3 steps its own ``VecEnv`` interface; our batched envs (:mod:`envs.views.skill`) are Gymnasium
 ``VectorEnv`` s with ``SAME_STEP`` autoreset. :class:`BatchedVecEnv` translates: ``done =
 terminated or truncated``, one info dict per field with SB3's ``terminal_observation`` and
 ``TimeLimit.truncated`` where an episode ended. The env's per-field info arrays (reward terms
@@ -27,7 +27,7 @@ class BatchedVecEnv(SB3VecEnv):
     """An SB3 ``VecEnv`` view of a ``SAME_STEP``-autoreset Gymnasium ``VectorEnv``.
 
     Args:
-        env: the vector env (for example :class:`envs.vector.DynamicKickVectorEnv`).
+        env: the vector env (for example :class:`envs.views.skill.CirclePassVectorEnv`).
         info_keys: info keys copied into every sub-env's dict at every step (all keys are
             copied at the end of an episode).
 

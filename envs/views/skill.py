@@ -35,7 +35,9 @@ outside their physical range, and stepping a finished episode raises.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
+import operator
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -257,7 +259,7 @@ class SkillVectorEnv(VectorEnv):
             self.core.true_state(), self._kicked(), self._frames
         )
         truncated = ~terminated & (self._frames >= self._max)
-        reward = sum(terms.values())
+        reward = functools.reduce(operator.add, terms.values())  # sum() less its 0 +
         self._world = self.core.world_state()
         return self._observe(), reward, terminated, truncated, terms, metrics
 

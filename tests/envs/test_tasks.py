@@ -139,3 +139,23 @@ def test_circle_pass_terms_by_weight():
     assert terms["success"].tolist() == [0.0, 10.0] and terminated.tolist() == [False, True]
     assert terms["time"].tolist() == [0.0, 0.0] and terms["distance"].tolist() == [0.0, 0.0]
     assert m["time_s"].tolist() == [2 / 60, 2 / 60]  # start to the pass
+
+
+@pytest.mark.parametrize(
+    "env_id, limits",
+    [
+        ("RoboDragons/DynamicKick-v0", dynamic_kick.START_LIMITS),
+        ("RoboDragons/CirclePass-v0", circle_pass.START_LIMITS),
+    ],
+)
+def test_the_env_docstring_states_every_physical_range(env_id, limits):
+    doc = gym.spec(env_id).entry_point.split(":")
+    import importlib
+
+    cls = getattr(importlib.import_module(doc[0]), doc[1])
+    import re
+
+    # the table's rows: a keyword in the first column, then its default after a gap
+    rows = dict(re.findall(r"^\s*``(\w+)``\s{2,}(.*)$", cls.__doc__, flags=re.M))
+    for name, limit in limits.items():
+        assert f"[{limit.low:g}, {limit.high:g}]" in rows[name], (name, rows.get(name))
