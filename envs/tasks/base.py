@@ -17,9 +17,11 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
+
+from firmware_model.config import FRAME_RATE_HZ
 
 Range = float | tuple[float, float]
 """A start keyword: a value, or a ``(low, high)`` range sampled uniformly per episode."""
@@ -46,6 +48,33 @@ class Limit:
 
     def __str__(self) -> str:
         return f"[{self.low:g}, {self.high:g}] {self.unit} ({self.why})"
+
+
+class TaskConfig:
+    """What the task configs (frozen dataclasses) share; ``limits`` names their start
+    keywords, in the order they are drawn, with their physical ranges."""
+
+    limits: ClassVar[dict[str, Limit]]
+    max_episode_seconds: float
+
+    def _check_starts(self) -> None:
+        """Check every start keyword (in ``__post_init__``), keeping its normal form."""
+        for name, limit in self.limits.items():
+            object.__setattr__(self, name, check_start(name, getattr(self, name), limit))
+
+    @property
+    def starts(self) -> dict[str, Range]:
+        """The start keywords, in the order they are drawn."""
+        return {name: getattr(self, name) for name in self.limits}
+
+    @property
+    def max_frames(self) -> int:
+        """The horizon in frames."""
+        return int(round(self.max_episode_seconds * FRAME_RATE_HZ))
+
+    def replace(self: C, **overrides: Any) -> C:
+        """This config with keyword overrides (weights also as ``reward_<term>_weight``)."""
+        return override(self, overrides)
 
 
 def sample_range(rng: np.random.Generator, value: Range, name: str) -> float:

@@ -9,19 +9,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from envs.tasks.base import (
     Limit,
     Range,
+    TaskConfig,
     check_horizon,
     check_number,
-    check_start,
     check_weights,
     const,
-    override,
     sample_range,
     unit,
     wrap,
@@ -55,7 +54,7 @@ class CirclePassWeights:
 
 
 @dataclass(frozen=True)
-class CirclePassConfig:
+class CirclePassConfig(TaskConfig):
     """CirclePass-v0's task: start ranges, success radius, horizon, reward weights.
 
     Start keywords (each a value or a ``(low, high)`` range; physical range in
@@ -69,7 +68,7 @@ class CirclePassConfig:
         ball_inset_m: the ball lies this far inside the touch line (0.1 m: the SSL rule),
             in [0, 0.5].
         max_episode_seconds: the horizon (6 s: 360 frames).
-        weights: the reward weights.
+    weights: the reward weights.
     """
 
     rotation_deg: Range = (130.0, 160.0)
@@ -78,13 +77,13 @@ class CirclePassConfig:
     ball_x_m: Range = (-3.0, 3.0)
     receive_radius_m: float = 0.15
     ball_inset_m: float = 0.1
+    limits: ClassVar[dict[str, Limit]] = START_LIMITS
     max_episode_seconds: float = 6.0
     weights: CirclePassWeights = field(default_factory=CirclePassWeights)
 
     def __post_init__(self) -> None:
         put = object.__setattr__
-        for name, limit in START_LIMITS.items():
-            put(self, name, check_start(name, getattr(self, name), limit))
+        self._check_starts()
         radius = check_number("receive_radius_m", self.receive_radius_m, 1e-9, 1.0, "in (0, 1] m")
         put(self, "receive_radius_m", radius)
         put(self, "ball_inset_m",
@@ -97,20 +96,6 @@ class CirclePassConfig:
                 f"receiver_distance_m={d!r} must exceed receive_radius_m={radius!r}: the ball "
                 "would start received"
             )
-
-    @property
-    def starts(self) -> dict[str, Range]:
-        """The start keywords, in the order they are drawn."""
-        return {name: getattr(self, name) for name in START_LIMITS}
-
-    @property
-    def max_frames(self) -> int:
-        """The horizon in frames."""
-        return int(round(self.max_episode_seconds * FRAME_RATE_HZ))
-
-    def replace(self, **overrides: Any) -> CirclePassConfig:
-        """This config with keyword overrides (weights also as ``reward_<term>_weight``)."""
-        return override(self, overrides)
 
 
 def default_config(**overrides: Any) -> CirclePassConfig:

@@ -9,19 +9,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
 from envs.tasks.base import (
     Limit,
     Range,
+    TaskConfig,
     check_horizon,
     check_number,
-    check_start,
     check_weights,
     const,
-    override,
     sample_range,
     unit,
     wrap,
@@ -62,7 +61,7 @@ class DynamicKickWeights:
 
 
 @dataclass(frozen=True)
-class DynamicKickConfig:
+class DynamicKickConfig(TaskConfig):
     """DynamicKick-v0's task: start ranges, success thresholds, horizon, reward weights.
 
     Start keywords (each a value or a ``(low, high)`` range; physical range in
@@ -76,7 +75,7 @@ class DynamicKickConfig:
             (0.1 rad), in (0, pi].
         min_kick_speed: ... and at least this speed, m/s (1.0), in [0, 10].
         max_episode_seconds: the horizon (4 s: 240 frames).
-        weights: the reward weights.
+    weights: the reward weights.
     """
 
     ball_speed: Range = (0.5, 2.0)
@@ -87,12 +86,12 @@ class DynamicKickConfig:
     robot_yaw_deg: Range = (-90.0, 90.0)
     success_angle_rad: float = 0.1
     min_kick_speed: float = 1.0
+    limits: ClassVar[dict[str, Limit]] = START_LIMITS
     max_episode_seconds: float = 4.0
     weights: DynamicKickWeights = field(default_factory=DynamicKickWeights)
 
     def __post_init__(self) -> None:
-        for name, limit in START_LIMITS.items():
-            object.__setattr__(self, name, check_start(name, getattr(self, name), limit))
+        self._check_starts()
         put = object.__setattr__
         angle = check_number(
             "success_angle_rad", self.success_angle_rad, 1e-9, math.pi, "in (0, pi]"
@@ -102,20 +101,6 @@ class DynamicKickConfig:
         put(self, "min_kick_speed", speed)
         put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
         check_weights(self.weights)
-
-    @property
-    def starts(self) -> dict[str, Range]:
-        """The start keywords, in the order they are drawn."""
-        return {name: getattr(self, name) for name in START_LIMITS}
-
-    @property
-    def max_frames(self) -> int:
-        """The horizon in frames."""
-        return int(round(self.max_episode_seconds * FRAME_RATE_HZ))
-
-    def replace(self, **overrides: Any) -> DynamicKickConfig:
-        """This config with keyword overrides (weights also as ``reward_<term>_weight``)."""
-        return override(self, overrides)
 
 
 def default_config(**overrides: Any) -> DynamicKickConfig:
