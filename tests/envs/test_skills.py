@@ -201,3 +201,16 @@ def test_horizon_and_success_angle_are_the_stated_figures():
             break
     assert (frames, trunc, info["time_s"]) == (240, True, 4.0)
     assert CirclePassEnv().max_frames == 360
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_render_rgb_array(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(6, np.float32))
+    image = env.render()
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
+    assert image.std() > 0
+    assert gym.make(env_id).unwrapped.render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        type(env.unwrapped)(render_mode="human")
