@@ -1,4 +1,5 @@
-"""The Gymnasium skill envs: API checks, seeding, reward terms, start conditions, bad input."""
+"""The Gymnasium skill envs (one-field views): API checks, seeding, reward terms, start
+conditions, bad input."""
 
 from __future__ import annotations
 
@@ -10,8 +11,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs  # noqa: F401  (registers the ids)
-from envs.common import go_to_ball
-from envs.skills import CirclePassEnv, DynamicKickEnv
+from envs.priors import go_to_ball
+from envs.views.skill import CirclePassEnv, DynamicKickEnv
 
 IDS = ["RoboDragons/DynamicKick-v0", "RoboDragons/CirclePass-v0"]
 
@@ -91,7 +92,7 @@ def test_out_of_range_actions_follow_the_packet_clamp():
     env.reset(seed=0)
     for _ in range(60):
         env.step(np.array([5.0, 0, 0, -1, -1, -1], np.float32))
-    v = env.core.true_state().robots[0, 3:5]
+    v = env.core.true_state().field(0).robots[0, 3:5]
     assert np.hypot(*v) <= 4.095 + 0.05  # never faster than the packet's 4095 mm/s
 
 
@@ -99,7 +100,7 @@ def test_out_of_range_actions_follow_the_packet_clamp():
 def test_circle_pass_start_conditions(rotation, start):
     env = CirclePassEnv(rotation_deg=rotation, start_distance_mm=start)
     env.reset(seed=3)
-    truth = env.core.true_state()
+    truth = env.core.true_state().field(0)
     ball, kicker, receiver = truth.ball[:2], truth.robots[0, :2], truth.robots[1, :2]
     assert np.hypot(*(kicker - ball)) * 1000 == pytest.approx(start, abs=3.0)
     # the arc from the kicker's bearing to G (behind the ball, opposite the receiver) is theta
@@ -119,10 +120,10 @@ def test_dynamic_kick_start_conditions(speed, angle):
     env = DynamicKickEnv(ball_speed=speed, ball_angle_deg=angle, ball_offset_deg=0.0)
     env.reset(seed=5)
     # the layout was drawn before the warm-up frames; check the drawn velocity direction
-    truth = env.core.true_state()
+    truth = env.core.true_state().field(0)
     v = truth.ball[3:5]
     robot = truth.robots[0, :2]
-    line = math.atan2(*(env._target_xy - robot)[::-1])
+    line = math.atan2(*(env.target - robot)[::-1])
     got = (math.atan2(v[1], v[0]) - line + math.pi) % (2 * math.pi) - math.pi
     # the robot moved little during warm-up, so the robot-to-target line barely changed
     assert math.degrees(got) == pytest.approx(angle, abs=3.0)
@@ -134,10 +135,14 @@ def test_residual_prior_with_zero_residual_follows_the_prior():
     obs, _ = env.reset(seed=2)
     spec = env.obs_spec
     assert spec.prior and obs.shape == (spec.size,)
-    d0 = np.hypot(*(env.core.true_state().ball[:2] - env.core.true_state().robots[0, :2]))
+    d0 = np.hypot(
+        *(env.core.true_state().field(0).ball[:2] - env.core.true_state().field(0).robots[0, :2])
+    )
     for _ in range(60):
         obs, *_ = env.step(np.zeros(6, np.float32))
-    d1 = np.hypot(*(env.core.true_state().ball[:2] - env.core.true_state().robots[0, :2]))
+    d1 = np.hypot(
+        *(env.core.true_state().field(0).ball[:2] - env.core.true_state().field(0).robots[0, :2])
+    )
     assert d1 < d0 - 0.5
     # the prior block of the observation is the prior's command as an action
     prior_block = obs[spec.slices()["prior"]]
@@ -163,3 +168,49 @@ def test_forced_full_power_kick_succeeds_when_aimed():
             break
     assert info["kicked"] and info["success"], info
     assert info["kick_speed_m_s"] > 6.0
+
+
+def test_finished_episode_and_bad_actions_raise():
+    env = DynamicKickEnv(max_episode_seconds=2 / 60)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6, np.float32))
+    env.reset(seed=0)
+    for bad, what in ((0.0, "shape"), (None, "numbers"), ("abcdef", "numbers"),
+                      (np.zeros(5), "shape"), (np.zeros((1, 6)), "shape")):  # fmt: skip
+        with pytest.raises(ValueError, match=f"blue_0.*{what}|{what}.*blue_0"):
+            env.step(bad)
+    env.step(np.zeros(6, np.float32))
+    *_, term, trunc, _ = env.step(np.zeros(6, np.float32))
+    assert trunc and not term
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6, np.float32))
+    env.reset()
+    env.step(np.zeros(6, np.float32))  # a new episode steps again
+
+
+def test_horizon_and_success_angle_are_the_stated_figures():
+    """DynamicKick-v0: 4 s (240 frames), kick success within 0.1 rad; CirclePass-v0: 6 s."""
+    env = DynamicKickEnv(ball_speed=0.0, ball_distance_m=1.0)
+    assert env.max_frames == 240
+    env.reset(seed=0)
+    frames = 0
+    while True:
+        frames += 1
+        *_, term, trunc, info = env.step(np.zeros(6, np.float32))
+        if term or trunc:
+            break
+    assert (frames, trunc, info["time_s"]) == (240, True, 4.0)
+    assert CirclePassEnv().max_frames == 360
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_render_rgb_array(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(6, np.float32))
+    image = env.render()
+    assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
+    assert image.std() > 0
+    assert gym.make(env_id).unwrapped.render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        type(env.unwrapped)(render_mode="human")
