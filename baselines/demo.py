@@ -74,7 +74,7 @@ def run_skills(args: argparse.Namespace) -> None:
     frames = []
     import gymnasium as gym
 
-    from envs.common import known_priors
+    from envs.priors import known_priors
 
     for skill in ("circle_pass", "traditional_throw_in"):
         env = gym.make("RoboDragons/CirclePass-v0", prior=known_priors()[skill](),

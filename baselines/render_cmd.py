@@ -12,7 +12,7 @@ Policies:
   commands held for half a second.
 * ``zero``: the all-zero action (clipped into the action space); for a bare core, stand still.
 * any named prior or classical skill (``go_to_ball``, ``dynamic_kick``, ``circle_pass``,
-  ``traditional_throw_in``; see :func:`envs.common.known_priors`): the env is built with it as
+  ``traditional_throw_in``; see :func:`envs.priors.known_priors`): the env is built with it as
   its residual prior and stepped with a zero residual, so the robots under control execute
   exactly the skill's commands (for a bare core: every robot runs it).
 
@@ -163,7 +163,7 @@ class _ParallelDriver(_Driver):
 
 class _CoreDriver(_Driver):
     def __init__(self, n_blue: int, n_yellow: int, policy: str, seed: int) -> None:
-        from envs.common import resolve_prior
+        from envs.priors import resolve_prior
         from envs.core import Core, SimConfig
         from envs.world import home_poses
 
@@ -234,7 +234,7 @@ def make_driver(env_id: str, policy: str, seed: int) -> _Driver:
         raise EnvIdError(f"unknown env id {env_id!r}; known: {known}")
     kwargs: dict[str, Any] = {}
     if policy not in SPECIAL_POLICIES:
-        from envs.common import known_priors
+        from envs.priors import known_priors
 
         if policy not in known_priors():
             known = ", ".join([*SPECIAL_POLICIES, *sorted(known_priors())])

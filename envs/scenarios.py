@@ -9,7 +9,7 @@ testable on its own:
 * the referee's geometry, re-exported from :mod:`envs.tasks.referee`: :func:`ball_status`,
   :func:`touch_line_crossing`, :func:`restart_placement`, :func:`restart_clearance`;
 * scripted drivers, callables ``driver(world, row) -> RobotCommand`` (the
-  :data:`envs.common.Prior` signature) for the robots not under learning:
+  :data:`envs.priors.Prior` signature) for the robots not under learning:
   :class:`ThrowInKicker` (circle the ball, then pass, after section 5 of the paper),
   :class:`Receiver` (face the ball, step into its path, dribble), :class:`Interceptor` (a
   defender that moves onto the ball-receiver line, keeping the rules' distance until the
@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from envs.common import sample_range
+from envs.priors import sample_range
 from envs.field_config import FieldConfig
 from envs.tasks.referee import (  # re-exported: the referee's geometry lives there
     BALL_IN_PLAY,

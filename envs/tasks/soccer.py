@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from envs import scenarios as S
-from envs.common import Prior, reset_prior, resolve_prior
+from envs.priors import Prior, reset_prior, resolve_prior
 from envs.tasks import referee as R
 from envs.tasks.soccer_config import SoccerConfig
 from envs.world import home_poses

@@ -48,7 +48,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.batch import BatchCore, field_generators
+from envs.core import Core, field_generators
 from envs.core import SimConfig
 from envs.priors import Prior, known_priors, reset_prior
 from envs.tasks.circle_pass import CirclePassConfig, CirclePassTask
@@ -154,7 +154,7 @@ class SkillVectorEnv(VectorEnv):
         sim = sim_config if sim_config is not None else SimConfig()
         self.sim_config = dataclasses.replace(sim, n_blue=1 + task_type.n_teammates, n_yellow=0)
         self.field = f = self.sim_config.field
-        self.core = BatchCore(self.sim_config, k, np.random.default_rng())
+        self.core = Core(self.sim_config, k, np.random.default_rng())
         self.task = task_type(cfg, f.half_length_m, f.half_width_m, k)
         self.max_frames = cfg.max_frames
         self.obs_spec = ObservationSpec(

@@ -24,7 +24,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
-from envs.common import Prior
+from envs.priors import Prior
 from envs.core import BACKENDS, Core, SimConfig, field_generators
 from envs.tasks.soccer import SoccerTask
 from envs.tasks.soccer_config import SoccerConfig, soccer_config

@@ -9,7 +9,7 @@ SSL_SOCCER_DOC = """RoboCup SSL multi-robot soccer on the full simulated loop (p
     ``blue_i`` / ``yellow_i`` as in the core (blue first). They never change during an
     episode: every agent terminates or truncates at the same frame and ``agents`` is then
     emptied. Robots of teams not under learning are driven by ``drivers`` (callables
-    ``driver(world, row) -> RobotCommand``, the :data:`envs.common.Prior` signature, fed the
+    ``driver(world, row) -> RobotCommand``, the :data:`envs.priors.Prior` signature, fed the
     tracker's world), by default the scenario's scripted players (:mod:`envs.scenarios`).
 
     **Action** (each agent), ``Box(-1, 1, (6,), float32)``, :mod:`host.action`:
@@ -149,7 +149,7 @@ SSL_SOCCER_DOC = """RoboCup SSL multi-robot soccer on the full simulated loop (p
     **Seeding.** ``reset(seed=s)`` seeds ``self.np_random``
     (:func:`gymnasium.utils.seeding.np_random`), from which the layouts, kick-off restarts and
     domain randomisation draw, and the core's noise generator (radio, vision) with ``s``
-    (:func:`envs.batch.field_generators`, as :class:`SoccerVectorEnv`'s field 0), so one seed
+    (:func:`envs.core.field_generators`, as :class:`SoccerVectorEnv`'s field 0), so one seed
     and one action sequence give one episode. ``options`` are accepted and unused.
 
     **Keywords** (:func:`envs.tasks.soccer_config.soccer_config`; or ``config=`` a
@@ -210,7 +210,7 @@ VECTOR_DOC = """``ssl_soccer_v0`` on ``n_fields`` fields of one batched core; su
     ends (every agent of a field terminates or truncates together) is reset within
     :meth:`step`; the observations returned for its sub-envs are the new episode's first,
     the last ones are in ``infos["final_obs"]`` (object array, set where
-    ``infos["_final_obs"]``). As :class:`envs.vector.DynamicKickVectorEnv`, the other
+    ``infos["_final_obs"]``). As in :class:`envs.views.skill.SkillVectorEnv`, the other
     ``infos`` entries are those of the step that ended the episode.
 
     **Touches**: :func:`envs.tasks.referee.frame_touches`, as :class:`SSLSoccerEnv`.
