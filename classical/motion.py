@@ -31,6 +31,7 @@ __all__ = [
     "exact_time_profile",
     "max_reach",
     "max_reach_profile",
+    "reach_time",
 ]
 
 INFEASIBLE = 0
@@ -322,3 +323,34 @@ def exact_time_profile(
         x = x1 if abs(x1) <= h * (1.0 + 1e-9) else x2
     v = min(max(mid + x, lo), hi)
     return _trapezoid(v0, v, T, a, d, feasible=True)
+
+
+def reach_time(
+    ex: float, ey: float, vx: float, vy: float, a: float, dcc: float, vmax: float
+) -> float:
+    """Time to move by (ex, ey) and stop there, from velocity (vx, vy): a 1-D trapezoid
+    along the move with acceleration ``a``, deceleration ``dcc`` and top speed ``vmax``,
+    plus the time to brake the velocity across the move."""
+    dist = math.hypot(ex, ey)
+    if dist < 1e-9:
+        return math.hypot(vx, vy) / dcc
+    ux, uy = ex / dist, ey / dist
+    v0 = vx * ux + vy * uy
+    extra = abs(-vx * uy + vy * ux) / dcc
+    t = 0.0
+    if v0 < 0.0:  # first stop the motion away from the goal
+        t += -v0 / dcc
+        dist += v0 * v0 / (2.0 * dcc)
+        v0 = 0.0
+    stop = v0 * v0 / (2.0 * dcc)
+    if stop > dist:  # too fast: brake, then come back
+        t += v0 / dcc
+        back = stop - dist
+        vp = math.sqrt(back / (0.5 / a + 0.5 / dcc))
+        return t + vp / a + vp / dcc + extra
+    vp = math.sqrt((dist + v0 * v0 / (2.0 * a)) / (0.5 / a + 0.5 / dcc))
+    if vp <= vmax:
+        return t + (vp - v0) / a + vp / dcc + extra
+    d_acc = (vmax * vmax - v0 * v0) / (2.0 * a)
+    d_dec = vmax * vmax / (2.0 * dcc)
+    return t + (vmax - v0) / a + (dist - d_acc - d_dec) / vmax + vmax / dcc + extra

@@ -18,11 +18,11 @@ reconstruction** of such a throw-in, the usual SSL set-piece approach:
    ``align_angle_rad`` of ``u`` and its speed below ``settle_speed_m_s`` for
    ``aligned_frames`` consecutive frames (the same test as circle-and-pass's step 1),
    APPROACH: drive along ``u`` into the ball and kick, straight, normal mode
-   (:class:`classical.circle_pass.ApproachKick`, shared with circle-and-pass so that the two
+   (:class:`classical.set_piece.ApproachKick`, shared with circle-and-pass so that the two
    skills differ only in how they get behind the ball).
 
 Both skills read the same latency-compensated state
-(:class:`classical.circle_pass.LatencyCompensator`) so that the comparison is fair.
+(:class:`classical.set_piece.LatencyCompensator`) so that the comparison is fair.
 """
 
 from __future__ import annotations
@@ -32,31 +32,36 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from classical.circle_pass import (
-    APPROACH,
-    DONE,
-    ApproachKick,
-    CompensatedSkill,
-    LatencyCompensator,
-    ball_has_left,
-    to_robot_frame,
-    unit_vector,
-)
 from classical.field import BallConfig, FieldConfig
 from classical.rrt import (
     ERRT,
-    FRAME_PERIOD_S,
     ERRTConfig,
     PathFollower,
     Plan,
     field_bounds,
-    limit_change,
     path_is_clear,
     shrink_at,
     world_obstacles,
 )
+from classical.set_piece import (
+    ALIGN_ANGLE_RAD,
+    ALIGNED_FRAMES,
+    APPROACH,
+    APPROACH_SPEED_M_S,
+    ARRIVAL_SPEED_M_S,
+    HEADING_GAIN,
+    LATERAL_GAIN,
+    MAX_OMEGA_RAD_S,
+    POSITION_TOLERANCE_M,
+    SETTLE_SPEED_M_S,
+    ApproachKick,
+    CompensatedSkill,
+    LatencyCompensator,
+    to_robot_frame,
+    unit_vector,
+)
 from classical.world import WorldArrays, wrap_angle
-from firmware_model.config import RobotConfig
+from firmware_model.config import FRAME_PERIOD_S, RobotConfig
 from firmware_model.packet import RobotCommand
 
 __all__ = ["GO", "TraditionalThrowIn"]
@@ -102,17 +107,17 @@ class TraditionalThrowIn(CompensatedSkill):
         standoff_m: float = 0.16,
         ball_clearance_m: float = 0.02,
         robot_clearance_m: float = 0.05,
-        position_tolerance_m: float = 0.02,
-        align_angle_rad: float = 0.04,
-        aligned_frames: int = 3,
-        settle_speed_m_s: float = 0.15,
+        position_tolerance_m: float = POSITION_TOLERANCE_M,
+        align_angle_rad: float = ALIGN_ANGLE_RAD,
+        aligned_frames: int = ALIGNED_FRAMES,
+        settle_speed_m_s: float = SETTLE_SPEED_M_S,
         replan_distance_m: float = 0.02,
-        heading_gain: float = 8.0,
-        max_omega_rad_s: float = 12.0,
-        approach_speed_m_s: float = 0.8,
+        heading_gain: float = HEADING_GAIN,
+        max_omega_rad_s: float = MAX_OMEGA_RAD_S,
+        approach_speed_m_s: float = APPROACH_SPEED_M_S,
         approach_acceleration_m_s2: float | None = None,
-        lateral_gain: float = 6.0,
-        arrival_speed_m_s: float = 1.5,
+        lateral_gain: float = LATERAL_GAIN,
+        arrival_speed_m_s: float = ARRIVAL_SPEED_M_S,
         kick_power: int | None = None,
         planner: ERRTConfig | None = None,
         seed: int = 0,
@@ -145,14 +150,9 @@ class TraditionalThrowIn(CompensatedSkill):
         self.heading_gain = float(heading_gain)
         self.max_omega_rad_s = float(max_omega_rad_s)
         self.approach = ApproachKick(
-            speed_m_s=approach_speed_m_s,
-            acceleration_m_s2=approach_acceleration_m_s2,
-            lateral_gain=lateral_gain,
-            heading_gain=heading_gain,
-            max_omega_rad_s=max_omega_rad_s,
-            arrival_speed_m_s=arrival_speed_m_s,
-            kick_power=kick_power,
-        )
+            approach_speed_m_s, approach_acceleration_m_s2, lateral_gain, heading_gain,
+            max_omega_rad_s, arrival_speed_m_s, kick_power,
+        )  # fmt: skip
         self.planner_config = planner or ERRTConfig(step_m=0.08)
         self.seed = int(seed)
         self.compensator = self.make_compensator(compensator)
@@ -188,16 +188,9 @@ class TraditionalThrowIn(CompensatedSkill):
         ball = world.ball[:2].astype(np.float64)
         pos = world.robots[row, :2].astype(np.float64)
         yaw = float(world.robots[row, 2])
-        if self.phase == DONE or (
-            self.phase == APPROACH
-            and self._approach_ball is not None
-            and ball_has_left(world, self._approach_ball)
-        ):
-            self.phase = DONE
-            self.previous = limit_change(np.zeros(2), self.previous, self.limits, FRAME_PERIOD_S)
-            self.omega = 0.0
-            vx, vy = to_robot_frame(self.previous, yaw)
-            return RobotCommand.from_si(robot_id, vx, vy, 0.0)
+        done = self._finished(world, robot_id, yaw)
+        if done is not None:
+            return done
         if self.phase == APPROACH:
             return self._approach(world, row, ball)
 
@@ -246,10 +239,3 @@ class TraditionalThrowIn(CompensatedSkill):
             return True
         ahead = self.follower.remaining(pos)
         return not path_is_clear(ahead, shrink_at(pos, obstacles))
-
-    def _approach(self, world: WorldArrays, row: int, ball: NDArray[np.float64]) -> RobotCommand:
-        assert self.target is not None
-        cmd, self.previous, self.omega = self.approach.command(
-            world, row, ball, self.target, self.previous, self.limits, self.robot, self.ball
-        )
-        return cmd

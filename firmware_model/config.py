@@ -25,6 +25,17 @@ from typing import Any
 FRAME_RATE_HZ = 60
 """Commands are sent every 1/60 s (paper, section 2.3)."""
 
+FRAME_PERIOD_S = 1.0 / FRAME_RATE_HZ
+"""One command frame, 1/60 s (the skills' FP)."""
+
+PHYSICS_STEPS_PER_FRAME = 10
+"""Physics steps per command frame (chosen: see :class:`envs.field_config.PhysicsConfig`)."""
+
+PHYSICS_DT_S = 1.0 / (FRAME_RATE_HZ * PHYSICS_STEPS_PER_FRAME)
+"""The default physics step, 1/600 s: the one definition that
+:class:`envs.field_config.PhysicsConfig`, :class:`firmware_model.firmware.Firmware` and
+:mod:`firmware_model.plant` read."""
+
 GRAVITY_M_S2 = 9.81
 """Standard gravity, as MuJoCo's default ``opt.gravity``; used for traction and chip kicks."""
 
