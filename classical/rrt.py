@@ -48,10 +48,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig, FieldConfig
 from classical.world import WorldArrays
-from firmware_model.config import FRAME_RATE_HZ, LimitsConfig, RobotConfig
+from firmware_model.config import FRAME_PERIOD_S, LimitsConfig, RobotConfig
 
 __all__ = [
     "ERRT",
+    "FRAME_PERIOD_S",
     "ERRTConfig",
     "PathFollower",
     "Plan",
@@ -64,9 +65,6 @@ __all__ = [
     "shrink_at",
     "world_obstacles",
 ]
-
-FRAME_PERIOD_S = 1.0 / FRAME_RATE_HZ
-"""One command frame, the paper's FP (1/60 s)."""
 
 Bounds = tuple[float, float, float, float]
 """``(x_min, y_min, x_max, y_max)`` of the region the robot's centre must stay in."""

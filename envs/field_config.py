@@ -5,11 +5,8 @@ Robot figures live in :mod:`firmware_model.config`, field and ball figures in
 the MuJoCo solver options. All are frozen dataclasses; change a figure with
 :func:`dataclasses.replace` or :func:`firmware_model.config.with_overrides`.
 
-Sources: "rules 2015" is the RoboCup SSL rule book of 2015 (9 m x 6 m field, 1 m goals);
-"TIGERs" is TIGERs Mannheim's ball model (Sumatra ``BallParameters``: sliding -3.0 m/s²,
-rolling -0.26 m/s², switch at 0.64 of the kick speed; chip hop damping 0.75 / 0.95 in the
-plane and 0.6 vertically, 10 mm minimum hop); "ER-Force" is ER-Force's simulator test
-configuration (-4.5 / -0.35 m/s²). "chosen" means ours, documented and configurable.
+The sources of the field and ball figures are in :mod:`classical.field`; "chosen" means ours,
+documented and configurable.
 """
 
 from __future__ import annotations
@@ -19,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from classical.field import BallConfig, DribbleConfig, FieldConfig, ball_preset
-from firmware_model.config import FRAME_RATE_HZ
+from firmware_model.config import FRAME_RATE_HZ, PHYSICS_DT_S
 
 _INTEGRATORS = ("euler", "implicitfast", "implicit", "rk4")
 _SOLVERS = ("newton", "cg", "pgs")
@@ -39,8 +36,9 @@ __all__ = [
 class PhysicsConfig:
     """MuJoCo options, chosen for speed.
 
-    The default step is 1/600 s, so that one 1/60 s command frame is exactly 10 physics
-    steps and the 1200 Hz firmware PID runs 2 ticks per step. At the ball's top speed
+    The default step is :data:`firmware_model.config.PHYSICS_DT_S` (1/600 s; the firmware
+    and the plant default to the same figure), so that one 1/60 s command frame is exactly
+    10 physics steps and the 1200 Hz firmware PID runs 2 ticks per step. At the ball's top speed
     (8 m/s) a step moves it 13 mm, less than its 21.5 mm radius, so it cannot pass through a
     robot or a wall between two steps.
 
@@ -69,7 +67,7 @@ class PhysicsConfig:
             rendering).
     """
 
-    timestep_s: float = 1.0 / 600.0
+    timestep_s: float = PHYSICS_DT_S
     integrator: str = "euler"
     solver: str = "newton"
     iterations: int = 8

@@ -94,6 +94,7 @@ from firmware_model.config import (
     DIRECTION_STEPS,
     GRAVITY_M_S2,
     KICK_POWER_MAX,
+    PHYSICS_DT_S,
     SPEED_MAX_MM_S,
     RobotConfig,
 )
@@ -271,7 +272,7 @@ class Firmware:
         self,
         n_robots: int,
         config: RobotConfig | None = None,
-        physics_dt: float = 1.0 / 600.0,
+        physics_dt: float = PHYSICS_DT_S,
         backend: str = "auto",
     ) -> None:
         if int(n_robots) != n_robots or n_robots < 1:

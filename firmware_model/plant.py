@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from firmware_model import kinematics
-from firmware_model.config import GRAVITY_M_S2, RobotConfig
+from firmware_model.config import GRAVITY_M_S2, PHYSICS_DT_S, RobotConfig
 
 __all__ = ["RigidBodyPlant", "WheelBenchPlant", "reflected_rotor_mass"]
 
@@ -55,7 +55,7 @@ class RigidBodyPlant:
         self,
         n_robots: int,
         config: RobotConfig | None = None,
-        dt: float = 1.0 / 600.0,
+        dt: float = PHYSICS_DT_S,
         *,
         rotor_inertia: bool = True,
         losses: bool = True,
@@ -122,7 +122,7 @@ class WheelBenchPlant:
     """
 
     def __init__(
-        self, n_robots: int, config: RobotConfig | None = None, dt: float = 1.0 / 600.0
+        self, n_robots: int, config: RobotConfig | None = None, dt: float = PHYSICS_DT_S
     ) -> None:
         self._inv_mass = 1.0 / reflected_rotor_mass(config)
         self._dt = float(dt)
