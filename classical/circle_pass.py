@@ -85,7 +85,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig
-from classical.rrt import go_to
+from classical.path_follow import go_to
 from classical.set_piece import (
     ALIGN_ANGLE_RAD,
     ALIGNED_FRAMES,

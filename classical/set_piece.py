@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig
-from classical.rrt import limit_change
+from classical.path_follow import limit_change
 from classical.world import WorldArrays, wrap_angle
 from firmware_model.config import (
     FRAME_PERIOD_S,

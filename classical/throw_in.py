@@ -33,10 +33,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig, FieldConfig
+from classical.path_follow import PathFollower
 from classical.rrt import (
     ERRT,
     ERRTConfig,
-    PathFollower,
     Plan,
     field_bounds,
     path_is_clear,
