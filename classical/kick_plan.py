@@ -261,12 +261,7 @@ def _plan(
             px, py, rx, ry, res, sp, sq,
         )  # fmt: skip
 
-    # feasible T: b >= V_R^(p); V1 >= |V'_B|; |V'_B| <= V'_max
-    t_lo = max(
-        first_time(pieces, 1.0, d, v0p),
-        first_time(pieces, -1.0, a, -v0p),
-        first_time(pieces, -1.0, 0.0, -vmax),
-    )
+    t_lo = _earliest_time(pieces, v0p, a, d, vmax)
     t_cap = _time_cap(pieces, bx, by, px, py, P)
     if not t_lo <= t_cap:
         return _no_root(CATCH, geometry, t_cap, P, yaw, method, evaluations, px, py, sp, sq), None
@@ -358,6 +353,17 @@ def _geometry(
         return s, vf, dvf, hx, hy, dp, ddp, dq
 
     return geometry
+
+
+def _earliest_time(pieces: BallPieces, v0p: float, a: float, d: float, vmax: float) -> float:
+    """``T_lo``, the smallest T with a Fig. 8/9 profile: the robot can brake from
+    ``V_R^(p)`` to |V'_B| (b >= V_R^(p)), speed up to it (V1 >= |V'_B|), and
+    |V'_B| <= V'_max."""
+    return max(
+        first_time(pieces, 1.0, d, v0p),
+        first_time(pieces, -1.0, a, -v0p),
+        first_time(pieces, -1.0, 0.0, -vmax),
+    )
 
 
 def _time_cap(

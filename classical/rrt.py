@@ -353,9 +353,21 @@ class ERRT:
             self._remember(path)
             return Plan(path, True, 0, 1, 0)
 
-        # sampling region: the whole bounds (or, unbounded, the start-goal box widened by
-        # 2 m); with ``sample_margin_m`` first a local box, widened to that region once half
-        # the node or iteration budget is spent without reaching the goal
+        lo, hi, wide_lo, wide_hi = self._regions(s, g, bounds)
+        n, goal_node, it, cache_draws = self._grow(
+            s, g, ol, bounds, goal_ok, lo, hi, wide_lo, wide_hi
+        )
+        path, success = self._path(n, goal_node, g, ol)
+        return Plan(path, success, it, n, cache_draws)
+
+    def _regions(
+        self, s: NDArray[np.float64], g: NDArray[np.float64], bounds: Bounds | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """``(lo, hi, wide_lo, wide_hi)``: the sampling region is the whole bounds (or,
+        unbounded, the start-goal box widened by 2 m); with ``sample_margin_m`` first a
+        local box, widened to that region once half the node or iteration budget is spent
+        without reaching the goal."""
+        cfg = self.config
         if bounds is None:
             wide_lo, wide_hi = np.minimum(s, g) - 2.0, np.maximum(s, g) + 2.0
         else:
@@ -365,6 +377,24 @@ class ERRT:
         else:
             lo = np.maximum(np.minimum(s, g) - cfg.sample_margin_m, wide_lo)
             hi = np.minimum(np.maximum(s, g) + cfg.sample_margin_m, wide_hi)
+        return lo, hi, wide_lo, wide_hi
+
+    def _grow(
+        self,
+        s: NDArray[np.float64],
+        g: NDArray[np.float64],
+        ol: list[list[float]],
+        bounds: Bounds | None,
+        goal_ok: bool,
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+        wide_lo: NDArray[np.float64],
+        wide_hi: NDArray[np.float64],
+    ) -> tuple[int, int, int, int]:
+        """Grow the tree from ``s`` until a node sees the goal or the budget is spent:
+        ``(nodes, goal node or -1, iterations, cache draws)``."""
+        cfg = self.config
+        gx, gy = float(g[0]), float(g[1])
         local = cfg.sample_margin_m is not None
         nodes, parent = self._nodes, self._parent
         nodes[0] = s
@@ -430,7 +460,15 @@ class ERRT:
                 break
             if n >= cfg.max_nodes:
                 break
+        return n, goal_node, it, cache_draws
 
+    def _path(
+        self, n: int, goal_node: int, g: NDArray[np.float64], ol: list[list[float]]
+    ) -> tuple[NDArray[np.float64], bool]:
+        """The tree's path to the goal node (or to the node nearest the goal), cached when
+        it reaches the goal, then smoothed: ``(path, success)``."""
+        cfg = self.config
+        nodes, parent = self._nodes, self._parent
         success = goal_node >= 0
         if success:
             end = goal_node
@@ -453,8 +491,8 @@ class ERRT:
         if cfg.smooth:
             path = _shortcut(path, ol)
             for _ in range(cfg.smoothing_passes):
-                path = _shortcut(_densify(path, 0.5 * step), ol, forward=True)
-        return Plan(path, success, it, n, cache_draws)
+                path = _shortcut(_densify(path, 0.5 * cfg.step_m), ol, forward=True)
+        return path, success
 
     def _remember(self, path: NDArray[np.float64]) -> None:
         """Put a successful path's nodes (its start excluded) into the cache."""

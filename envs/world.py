@@ -57,6 +57,7 @@ Time: the default step is 1/600 s (:class:`~envs.field_config.PhysicsConfig`), 1
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -137,6 +138,63 @@ def restitution_solref(
 # ----------------------------------------------------------------------------------------
 
 
+def _robot_defaults(
+    spec: mujoco.MjSpec, physics: PhysicsConfig
+) -> tuple[mujoco.MjsDefault, mujoco.MjsDefault]:
+    """The robot spec's default classes: visual geoms (no contacts, no mass) and collision
+    geoms (robot-robot and robot-wall contacts with the robots' restitution)."""
+    visual = spec.add_default(C.CLASS_VISUAL, spec.default)
+    visual.geom.contype = 0
+    visual.geom.conaffinity = 0
+    visual.geom.group = C.GROUP_VISUAL
+    visual.geom.density = 0.0
+    collision = spec.add_default(C.CLASS_COLLISION, spec.default)
+    collision.geom.contype = C.BIT_ROBOT
+    collision.geom.conaffinity = C.BIT_ROBOT | C.BIT_WALL
+    collision.geom.condim = 1
+    collision.geom.priority = 2
+    collision.geom.group = C.GROUP_COLLISION
+    collision.geom.solref = restitution_solref(
+        physics.robot_restitution, physics.contact_stiffness, physics.timestep_s
+    )
+    collision.geom.solimp = CONTACT_SOLIMP
+    collision.geom.rgba = _HIDDEN_RGBA
+    return visual, collision
+
+
+def _add_wheels(
+    spec: mujoco.MjSpec,
+    body: mujoco.MjsBody,
+    robot: RobotConfig,
+    physics: PhysicsConfig,
+    j: NDArray[np.float64],
+) -> None:
+    """The four wheel sites and their motor actuators (force along each wheel's tangent,
+    ``j`` the wheel matrix), with the wheels' viscous loss as an affine bias."""
+    g = robot.geometry
+    viscous = robot.traction.viscous_loss_n_s_m if physics.wheel_viscous_loss else 0.0
+    bias = np.zeros(10)
+    bias[2] = -viscous
+    d = g.wheel_distance_m
+    for k, alpha_deg in enumerate(g.wheel_angles_deg):
+        a = math.radians(alpha_deg)
+        body.add_site(
+            name=C.wheel_site(k), pos=[d * math.cos(a), d * math.sin(a), g.wheel_radius_m]
+        )
+        spec.add_actuator(
+            name=C.wheel_actuator(k),
+            trntype=mujoco.mjtTrn.mjTRN_SITE,
+            target=C.wheel_site(k),
+            gear=[j[k, 0], j[k, 1], 0.0, 0.0, 0.0, 0.0],
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            gainprm=[1.0] + [0.0] * 9,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE if viscous else mujoco.mjtBias.mjBIAS_NONE,
+            biasprm=bias.tolist(),
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+            forcelimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
+
+
 def build_robot_spec(
     robot: RobotConfig | None = None,
     ball: BallConfig | None = None,
@@ -158,22 +216,7 @@ def build_robot_spec(
     g = robot.geometry
     spec = mujoco.MjSpec()
 
-    visual = spec.add_default(C.CLASS_VISUAL, spec.default)
-    visual.geom.contype = 0
-    visual.geom.conaffinity = 0
-    visual.geom.group = C.GROUP_VISUAL
-    visual.geom.density = 0.0
-    collision = spec.add_default(C.CLASS_COLLISION, spec.default)
-    collision.geom.contype = C.BIT_ROBOT
-    collision.geom.conaffinity = C.BIT_ROBOT | C.BIT_WALL
-    collision.geom.condim = 1
-    collision.geom.priority = 2
-    collision.geom.group = C.GROUP_COLLISION
-    collision.geom.solref = restitution_solref(
-        physics.robot_restitution, physics.contact_stiffness, physics.timestep_s
-    )
-    collision.geom.solimp = CONTACT_SOLIMP
-    collision.geom.rgba = _HIDDEN_RGBA
+    visual, collision = _robot_defaults(spec, physics)
 
     spec.add_mesh(name=C.HULL_MESH, uservert=hull_vertices(robot))
 
@@ -223,27 +266,7 @@ def build_robot_spec(
     )
     body.add_site(name=C.FRONT_SITE, pos=[g.front_distance_m, 0.0, ball.radius_m])
 
-    viscous = robot.traction.viscous_loss_n_s_m if physics.wheel_viscous_loss else 0.0
-    bias = np.zeros(10)
-    bias[2] = -viscous
-    d = g.wheel_distance_m
-    for k, alpha_deg in enumerate(g.wheel_angles_deg):
-        a = math.radians(alpha_deg)
-        body.add_site(
-            name=C.wheel_site(k), pos=[d * math.cos(a), d * math.sin(a), g.wheel_radius_m]
-        )
-        spec.add_actuator(
-            name=C.wheel_actuator(k),
-            trntype=mujoco.mjtTrn.mjTRN_SITE,
-            target=C.wheel_site(k),
-            gear=[j[k, 0], j[k, 1], 0.0, 0.0, 0.0, 0.0],
-            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-            gainprm=[1.0] + [0.0] * 9,
-            biastype=mujoco.mjtBias.mjBIAS_AFFINE if viscous else mujoco.mjtBias.mjBIAS_NONE,
-            biasprm=bias.tolist(),
-            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
-            forcelimited=mujoco.mjtLimited.mjLIMITED_FALSE,
-        )
+    _add_wheels(spec, body, robot, physics, j)
     return spec
 
 
@@ -270,31 +293,8 @@ def _check_counts(n_blue: int, n_yellow: int) -> None:
             raise ValueError(f"n_{team} must be an integer in [0, {C.MAX_ROBOTS_PER_TEAM}]")
 
 
-def build_world(
-    n_blue: int,
-    n_yellow: int,
-    robot: RobotConfig | None = None,
-    field: FieldConfig | None = None,
-    ball: BallConfig | None = None,
-    physics: PhysicsConfig | None = None,
-) -> mujoco.MjSpec:
-    """The world spec: field, ``n_blue`` + ``n_yellow`` robots and the ball.
-
-    Robots are attached blue first, then yellow, by index; the ball body comes last, so
-    ``qpos`` is ``[x, y, yaw] * n_robots + [ball xyz, ball quat]`` and ``ctrl`` is four wheel
-    forces per robot in the same order. A keyframe :data:`~envs.constants.HOME_KEY` holds the
-    kick-off poses (:func:`home_poses`) with the ball at the centre spot.
-
-    Args:
-        n_blue, n_yellow: robots per team, 0 to 6 each.
-        robot, field, ball, physics: configuration; defaults when ``None``.
-    """
-    _check_counts(n_blue, n_yellow)
-    robot = RobotConfig() if robot is None else robot
-    field = FieldConfig() if field is None else field
-    ball = BallConfig() if ball is None else ball
-    physics = PhysicsConfig() if physics is None else physics
-
+def _world_spec(field: FieldConfig, physics: PhysicsConfig) -> mujoco.MjSpec:
+    """An empty world spec with the solver options, the camera statistics and the light."""
     spec = mujoco.MjSpec()
     spec.modelname = "ssl_world"
     opt = spec.option
@@ -322,7 +322,12 @@ def build_world(
         castshadow=False,
     )
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    return spec
 
+
+def _add_field(spec: mujoco.MjSpec, field: FieldConfig, physics: PhysicsConfig) -> None:
+    """The floor, the field markings, the outer walls and the goals."""
+    world = spec.worldbody
     # floor: collides with the ball only; critically damped, bounces are the ball model's
     floor_size = [field.wall_inner_x_m + field.wall_thickness_m]
     floor_size += [field.wall_inner_y_m + field.wall_thickness_m, 0.05]
@@ -376,15 +381,9 @@ def build_world(
         **visual,
     )
 
-    # robots: one spec, a copy attached per robot
-    robot_spec = build_robot_spec(robot, ball, physics)
-    for team, count in zip(C.TEAMS, (n_blue, n_yellow), strict=True):
-        for i in range(count):
-            copy = robot_spec.copy()
-            copy.geom(C.ROBOT_TEAM_GEOM).rgba = TEAM_RGBA[team]
-            spec.attach(copy, prefix=C.robot_prefix(team, i), frame=world.add_frame())
 
-    # ball: free joint, last in qpos
+def _add_ball(world: mujoco.MjsBody, ball: BallConfig, physics: PhysicsConfig) -> None:
+    """The ball: a sphere on a free joint (last in ``qpos``)."""
     ball_body = world.add_body(name=C.BALL_BODY, pos=[0.0, 0.0, ball.radius_m])
     ball_body.add_freejoint(name=C.BALL_JOINT)
     ball_body.add_geom(
@@ -403,10 +402,66 @@ def build_world(
         rgba=_BALL_RGBA,
     )
 
+
+def build_world(
+    n_blue: int,
+    n_yellow: int,
+    robot: RobotConfig | None = None,
+    field: FieldConfig | None = None,
+    ball: BallConfig | None = None,
+    physics: PhysicsConfig | None = None,
+) -> mujoco.MjSpec:
+    """The world spec: field, ``n_blue`` + ``n_yellow`` robots and the ball.
+
+    Robots are attached blue first, then yellow, by index; the ball body comes last, so
+    ``qpos`` is ``[x, y, yaw] * n_robots + [ball xyz, ball quat]`` and ``ctrl`` is four wheel
+    forces per robot in the same order. A keyframe :data:`~envs.constants.HOME_KEY` holds the
+    kick-off poses (:func:`home_poses`) with the ball at the centre spot.
+
+    Args:
+        n_blue, n_yellow: robots per team, 0 to 6 each.
+        robot, field, ball, physics: configuration; defaults when ``None``.
+    """
+    _check_counts(n_blue, n_yellow)
+    robot = RobotConfig() if robot is None else robot
+    field = FieldConfig() if field is None else field
+    ball = BallConfig() if ball is None else ball
+    physics = PhysicsConfig() if physics is None else physics
+
+    spec = _world_spec(field, physics)
+    world = spec.worldbody
+    _add_field(spec, field, physics)
+
+    # robots: one spec, a copy attached per robot
+    robot_spec = build_robot_spec(robot, ball, physics)
+    for team, count in zip(C.TEAMS, (n_blue, n_yellow), strict=True):
+        for i in range(count):
+            copy = robot_spec.copy()
+            copy.geom(C.ROBOT_TEAM_GEOM).rgba = TEAM_RGBA[team]
+            spec.attach(copy, prefix=C.robot_prefix(team, i), frame=world.add_frame())
+
+    _add_ball(world, ball, physics)
+
     poses = home_poses(n_blue, n_yellow, field)
     qpos = np.concatenate([poses.ravel(), [0.0, 0.0, ball.radius_m, 1.0, 0.0, 0.0, 0.0]])
     spec.add_key(name=C.HOME_KEY, qpos=qpos.tolist())
     return spec
+
+
+_JOINT, _BODY, _GEOM, _ACTUATOR = (
+    mujoco.mjtObj.mjOBJ_JOINT,
+    mujoco.mjtObj.mjOBJ_BODY,
+    mujoco.mjtObj.mjOBJ_GEOM,
+    mujoco.mjtObj.mjOBJ_ACTUATOR,
+)
+
+
+def _ident(m: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
+    """The id of ``name`` in the compiled world (raises if it is missing)."""
+    i = mujoco.mj_name2id(m, obj, name)
+    if i < 0:
+        raise RuntimeError(f"{name!r} missing from the compiled world")
+    return i
 
 
 class World:
@@ -461,25 +516,23 @@ class World:
         self.model = self.spec.compile()
         m = self.model
         self.n_blue, self.n_yellow = int(n_blue), int(n_yellow)
-        self.n_robots = n = self.n_blue + self.n_yellow
+        self.n_robots = self.n_blue + self.n_yellow
         self.timestep_s = float(m.opt.timestep)
         self.steps_per_frame = self.physics_config.steps_per_frame
-
-        def ident(obj: mujoco.mjtObj, name: str) -> int:
-            i = mujoco.mj_name2id(m, obj, name)
-            if i < 0:
-                raise RuntimeError(f"{name!r} missing from the compiled world")
-            return i
 
         teams = [(t, i) for t, c in zip(C.TEAMS, (n_blue, n_yellow), strict=True) for i in range(c)]
         self.robot_team = tuple(t for t, _ in teams)
         self.robot_names = tuple(f"{t}_{i}" for t, i in teams)
-        jnt, body, geom, act = (
-            mujoco.mjtObj.mjOBJ_JOINT,
-            mujoco.mjtObj.mjOBJ_BODY,
-            mujoco.mjtObj.mjOBJ_GEOM,
-            mujoco.mjtObj.mjOBJ_ACTUATOR,
-        )
+        self._resolve_robots(teams)
+        self._resolve_ball_and_field()
+        self._robot_slice = slice(0, 3 * self.n_robots)
+
+    def _resolve_robots(self, teams: list[tuple[str, int]]) -> None:
+        """The robots' joint addresses, body, geom and actuator ids (checked to be the
+        leading ``qpos``/``qvel`` block and the actuators in robot order)."""
+        m, n = self.model, self.n_robots
+        ident = functools.partial(_ident, m)
+        jnt, body, geom, act = _JOINT, _BODY, _GEOM, _ACTUATOR
         joint_ids = np.array(
             [[ident(jnt, C.robot_name(t, i, jn)) for jn in C.ROBOT_JOINTS] for t, i in teams],
             dtype=np.int64,
@@ -510,6 +563,12 @@ class World:
         self.ctrl_range = m.actuator_ctrlrange.copy()
         self.ctrl_limited = m.actuator_ctrllimited.astype(bool)
 
+    def _resolve_ball_and_field(self) -> None:
+        """The ball's ids and addresses (checked to follow the robots), the floor's, the
+        walls' and goals' geom ids and the home keyframe."""
+        m, n = self.model, self.n_robots
+        ident = functools.partial(_ident, m)
+        body, geom, jnt = _BODY, _GEOM, _JOINT
         self.ball_body_id = ident(body, C.BALL_BODY)
         self.ball_geom_id = ident(geom, C.BALL_GEOM)
         self.ball_joint_id = ident(jnt, C.BALL_JOINT)
@@ -522,7 +581,6 @@ class World:
         wall_names += [f"{g}_{s}" for g in C.GOAL_NAMES for s in ("back", "pos_y", "neg_y")]
         self.wall_geom_id = np.array([ident(geom, w) for w in wall_names], dtype=np.int64)
         self.home_key_id = ident(mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
-        self._robot_slice = slice(0, 3 * n)
 
     # ------------------------------------------------------------------ data and views
 
