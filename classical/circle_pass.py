@@ -440,24 +440,17 @@ class CirclePass(CompensatedSkill):
             approach_speed_m_s, approach_acceleration_m_s2, lateral_gain, heading_gain,
             max_omega_rad_s, arrival_speed_m_s, kick_power,
         )  # fmt: skip
-        self.compensator = self.make_compensator(compensator)
-        self.target: NDArray[np.float64] | None = None
-        self.reset(None)
+        self._begin(compensator)
 
     # ------------------------------------------------------------------ episode state
 
     def reset(self, target: ArrayLike | None) -> None:
         """Start a new throw-in towards the receiver at ``target`` ((2,) m; None keeps the
         previous receiver)."""
-        self._set_target(target)
-        self.phase = ENTER
+        self._start(target, ENTER)
         self.r: float | None = self.r_config
         self._r_samples: list[float] = []
         self.direction: int | None = None
-        self.aligned_count = 0
-        self.previous = np.zeros(2)
-        self.omega = 0.0
-        self._approach_ball: NDArray[np.float64] | None = None
         self.last_geometry: ArcGeometry | None = None
 
     @property

@@ -163,7 +163,7 @@ def plan(
     P = params if params is not None else _DEFAULT_PARAMS
     if method not in ("newton", "bisection"):
         raise ValueError(f"method must be 'newton' or 'bisection', got {method!r}")
-    args = (robot_xy, robot_vel, ball_xy, ball_vel, target_xy, P, robot_yaw, method)
+    args = ((robot_xy, robot_vel, ball_xy, ball_vel, target_xy), P, robot_yaw, method)
     failed, first = _plan(*args, T0, ball_switch_speed, P.split, P.split)
     if first is None:
         assert failed is not None
@@ -201,12 +201,15 @@ def _reason(pending: _Solve) -> str:
     return LATERAL if abs(dq) > P.lateral_ratio * max(dp, 0.0) else ""
 
 
+_State = tuple[
+    tuple[float, float], tuple[float, float], tuple[float, float], tuple[float, float],
+    tuple[float, float],
+]  # fmt: skip
+"""R, V_R, B, V_B, G (the first arguments of :func:`plan`)."""
+
+
 def _plan(
-    robot_xy: tuple[float, float],
-    robot_vel: tuple[float, float],
-    ball_xy: tuple[float, float],
-    ball_vel: tuple[float, float],
-    target_xy: tuple[float, float],
+    state: _State,
     P: PlanParams,
     yaw: float | None,
     method: str,
@@ -218,6 +221,7 @@ def _plan(
     """One solve of :func:`plan` with the shares ``sp`` (direction p) and ``sq`` (q) of the
     limits: ``(failed_plan, None)`` when no T was found, else ``(None, pending)`` for
     :func:`_finish`."""
+    robot_xy, robot_vel, ball_xy, ball_vel, target_xy = state
     rx, ry = float(robot_xy[0]), float(robot_xy[1])
     rvx, rvy = float(robot_vel[0]), float(robot_vel[1])
     bx, by = float(ball_xy[0]), float(ball_xy[1])
@@ -527,58 +531,25 @@ def _no_root(
 ) -> KickPlan:
     _, vf, _, hx, hy, dp, _, dq = geometry(T)
     theta = math.atan2(hy, hx)
+    nan = math.nan
+    # KickPlan's fields in order: no profiles, no R' or B'
     return KickPlan(
-        ok=False,
-        reason=reason,
-        T=T,
-        iterations=0,
-        evaluations=evaluations,
-        converged=False,
-        method=method,
-        case=INFEASIBLE,
-        p=(px, py),
-        q=(-py, px),
-        ball_final=(math.nan, math.nan),
-        ball_speed_final=vf,
-        robot_final=(math.nan, math.nan),
-        d_p=dp,
-        d_q=dq,
-        residual=math.nan,
-        profile_p=None,
-        profile_q=None,
-        aim=theta,
-        omega=_omega(theta, yaw, T, P),
-        split=(sp, sq),
-    )
+        False, reason, T, 0, evaluations, False, method, INFEASIBLE, (px, py), (-py, px),
+        (nan, nan), vf, (nan, nan), dp, dq, nan, None, None, theta, _omega(theta, yaw, T, P),
+        (sp, sq),
+    )  # fmt: skip
 
 
 def _failed(
     reason: str, aim: float, yaw: float | None, method: str, P: PlanParams, sp: float, sq: float
 ) -> KickPlan:
     nan = math.nan
+    omega = 0.0 if yaw is None else _omega(aim, yaw, 1.0, P)
+    # KickPlan's fields in order: no T, no direction p, only the aim
     return KickPlan(
-        ok=False,
-        reason=reason,
-        T=nan,
-        iterations=0,
-        evaluations=0,
-        converged=False,
-        method=method,
-        case=INFEASIBLE,
-        p=(nan, nan),
-        q=(nan, nan),
-        ball_final=(nan, nan),
-        ball_speed_final=nan,
-        robot_final=(nan, nan),
-        d_p=nan,
-        d_q=nan,
-        residual=nan,
-        profile_p=None,
-        profile_q=None,
-        aim=aim,
-        omega=0.0 if yaw is None else _omega(aim, yaw, 1.0, P),
-        split=(sp, sq),
-    )
+        False, reason, nan, 0, 0, False, method, INFEASIBLE, (nan, nan), (nan, nan),
+        (nan, nan), nan, (nan, nan), nan, nan, nan, None, None, aim, omega, (sp, sq),
+    )  # fmt: skip
 
 
 _DEFAULT_PARAMS = PlanParams()

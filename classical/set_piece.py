@@ -12,6 +12,7 @@ comparison is fair. The defaults both skills share live here once (the constants
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -288,15 +289,7 @@ class LatencyCompensator:
         robots = world.robots.copy()
         robots[row, :3] = pose
         robots[row, 3:6] = hist[-1]
-        return WorldArrays(
-            t=world.t,
-            ball=world.ball,
-            ball_visible=world.ball_visible,
-            robot_ids=world.robot_ids,
-            robot_team=world.robot_team,
-            robots=robots,
-            robot_visible=world.robot_visible,
-        )
+        return dataclasses.replace(world, robots=robots)
 
 
 # ----------------------------------------------------------------------------------------
@@ -317,6 +310,7 @@ class CompensatedSkill:
     previous: NDArray[np.float64]
     omega: float
     phase: str
+    aligned_count: int
     limits: LimitsConfig
     robot: RobotConfig
     ball: BallConfig
@@ -330,13 +324,28 @@ class CompensatedSkill:
             return compensator
         return LatencyCompensator() if compensator else None
 
-    def _set_target(self, target: ArrayLike | None) -> None:
-        """The receiver at ``target`` ((2,) m); None keeps the previous one. Resets the
-        compensator."""
+    def _begin(self, compensator: LatencyCompensator | bool) -> None:
+        """The end of a constructor: the compensator, no receiver yet, a first reset."""
+        self.compensator = self.make_compensator(compensator)
+        self.target = None
+        self.reset(None)
+
+    def reset(self, target: ArrayLike | None) -> None:
+        raise NotImplementedError
+
+    def _start(self, target: ArrayLike | None, phase: str) -> None:
+        """The start of an episode in ``phase``, passing to the receiver at ``target``
+        ((2,) m; None keeps the previous one): the compensator and the approach's state
+        reset, the robot assumed at rest."""
         if target is not None:
             self.target = np.asarray(target, dtype=np.float64).reshape(-1)[:2].copy()
         if self.compensator is not None:
             self.compensator.reset()
+        self.phase = phase
+        self.aligned_count = 0
+        self.previous = np.zeros(2)
+        self.omega = 0.0
+        self._approach_ball = None
 
     def __call__(self, world: WorldArrays, row: int) -> RobotCommand:
         """This frame's command for robot ``row``."""

@@ -32,6 +32,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from classical import set_piece as sp
 from classical.field import BallConfig, FieldConfig
 from classical.path_follow import PathFollower
 from classical.rrt import (
@@ -44,16 +45,7 @@ from classical.rrt import (
     world_obstacles,
 )
 from classical.set_piece import (
-    ALIGN_ANGLE_RAD,
-    ALIGNED_FRAMES,
     APPROACH,
-    APPROACH_SPEED_M_S,
-    ARRIVAL_SPEED_M_S,
-    HEADING_GAIN,
-    LATERAL_GAIN,
-    MAX_OMEGA_RAD_S,
-    POSITION_TOLERANCE_M,
-    SETTLE_SPEED_M_S,
     ApproachKick,
     CompensatedSkill,
     LatencyCompensator,
@@ -82,14 +74,11 @@ class TraditionalThrowIn(CompensatedSkill):
         aligned_frames: consecutive frames both (and the speed test) must hold.
         settle_speed_m_s: speed below which the robot counts as settled at K.
         replan_distance_m: replan when K moved farther than this since the last plan.
-        heading_gain: P gain on the heading error, 1/s.
-        max_omega_rad_s: angular speed limit.
-        approach_speed_m_s: speed of the final approach to the ball.
-        approach_acceleration_m_s2: speed-up of the approach (None: A_R); see
-            :class:`ApproachKick`.
-        lateral_gain: gain that holds the pass line during the approach, 1/s.
-        arrival_speed_m_s: planned ball speed at the receiver (sets the kick power).
-        kick_power: fixed kick power instead (None: computed).
+        heading_gain, max_omega_rad_s, approach_speed_m_s, approach_acceleration_m_s2,
+            lateral_gain, arrival_speed_m_s, kick_power: the heading servo and the approach
+            (:class:`~classical.set_piece.ApproachKick`), as for
+            :class:`~classical.circle_pass.CirclePass`; the defaults are the shared ones of
+            :mod:`classical.set_piece`.
         planner: ERRT parameters.
         seed: seed of the planner's generator, re-created at every :meth:`reset` so that an
             episode's plans do not depend on earlier episodes.
@@ -107,17 +96,17 @@ class TraditionalThrowIn(CompensatedSkill):
         standoff_m: float = 0.16,
         ball_clearance_m: float = 0.02,
         robot_clearance_m: float = 0.05,
-        position_tolerance_m: float = POSITION_TOLERANCE_M,
-        align_angle_rad: float = ALIGN_ANGLE_RAD,
-        aligned_frames: int = ALIGNED_FRAMES,
-        settle_speed_m_s: float = SETTLE_SPEED_M_S,
+        position_tolerance_m: float = sp.POSITION_TOLERANCE_M,
+        align_angle_rad: float = sp.ALIGN_ANGLE_RAD,
+        aligned_frames: int = sp.ALIGNED_FRAMES,
+        settle_speed_m_s: float = sp.SETTLE_SPEED_M_S,
         replan_distance_m: float = 0.02,
-        heading_gain: float = HEADING_GAIN,
-        max_omega_rad_s: float = MAX_OMEGA_RAD_S,
-        approach_speed_m_s: float = APPROACH_SPEED_M_S,
+        heading_gain: float = sp.HEADING_GAIN,
+        max_omega_rad_s: float = sp.MAX_OMEGA_RAD_S,
+        approach_speed_m_s: float = sp.APPROACH_SPEED_M_S,
         approach_acceleration_m_s2: float | None = None,
-        lateral_gain: float = LATERAL_GAIN,
-        arrival_speed_m_s: float = ARRIVAL_SPEED_M_S,
+        lateral_gain: float = sp.LATERAL_GAIN,
+        arrival_speed_m_s: float = sp.ARRIVAL_SPEED_M_S,
         kick_power: int | None = None,
         planner: ERRTConfig | None = None,
         seed: int = 0,
@@ -155,26 +144,19 @@ class TraditionalThrowIn(CompensatedSkill):
         )  # fmt: skip
         self.planner_config = planner or ERRTConfig(step_m=0.08)
         self.seed = int(seed)
-        self.compensator = self.make_compensator(compensator)
         self.bounds = field_bounds(self.field, self.robot)
         self.follower = PathFollower(self.limits)
-        self.target: NDArray[np.float64] | None = None
-        self.reset(None)
+        self._begin(compensator)
 
     def reset(self, target: ArrayLike | None) -> None:
         """Start a new throw-in towards the receiver at ``target`` ((2,) m; None keeps the
         previous receiver)."""
-        self._set_target(target)
-        self.phase = GO
+        self._start(target, GO)
         self.planner = ERRT(np.random.default_rng(self.seed), self.planner_config)
         self.follower.reset()
         self.plan: Plan | None = None
         self.planned_goal: NDArray[np.float64] | None = None
         self.plans = 0
-        self.aligned_count = 0
-        self.previous = np.zeros(2)
-        self.omega = 0.0
-        self._approach_ball: NDArray[np.float64] | None = None
 
     def kick_position(self, ball: ArrayLike) -> NDArray[np.float64]:
         """K: ``standoff_m`` behind the ball on the line from the receiver through it."""

@@ -24,6 +24,12 @@ FRONT = math.sqrt(0.089**2 - 0.036**2)  # centre to the flat front: 89 mm body, 
 BALL_R = 0.0215  # 43 mm ball (rules 2015)
 
 
+def check_stated(obj: object, stated: dict[str, float]) -> None:
+    """Each attribute of ``obj`` named in ``stated`` has its stated value."""
+    for name, value in stated.items():
+        assert getattr(obj, name) == pytest.approx(value), name
+
+
 def test_plan_params_of_section_4() -> None:
     p = PlanParams()
     assert p.split == pytest.approx(1.0 / math.sqrt(2.0))  # A'_R = A_R / sqrt(2) (paper)
@@ -68,8 +74,7 @@ def test_dynamic_kick_skill_tunables() -> None:
         "steady_tolerance": 0.06,
         "overshoot_limit": 0.15,
     }
-    for name, value in stated.items():
-        assert getattr(sk, name) == pytest.approx(value), name
+    check_stated(sk, stated)
     assert sk.adaptive_split and not sk.ball_phases and sk.method == "newton"
     p = sk.params
     assert p.max_accel == pytest.approx(4.7 * 0.85) and p.max_decel == pytest.approx(5.9 * 0.85)
@@ -100,8 +105,7 @@ def test_circle_pass_tunables() -> None:
         "horizon_frames": 3,  # 3 FP (the paper's is 1 FP; see the module docstring)
         "min_radius_m": FRONT + BALL_R + 0.005,
     }
-    for name, value in stated.items():
-        assert getattr(sk, name) == pytest.approx(value), name
+    check_stated(sk, stated)
     assert sk.r_config is None  # r = the start distance (Table 4)
     check_approach(sk.approach)
 
@@ -116,8 +120,7 @@ def test_traditional_throw_in_tunables() -> None:
         "position_tolerance_m": 0.02,
         "replan_distance_m": 0.02,
     }
-    for name, value in stated.items():
-        assert getattr(sk, name) == pytest.approx(value), name
+    check_stated(sk, stated)
     assert sk.planner_config.step_m == pytest.approx(0.08)
     check_approach(sk.approach)
 

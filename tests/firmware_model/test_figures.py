@@ -42,20 +42,6 @@ from firmware_model.plant import RigidBodyPlant
 CFG = RobotConfig()
 
 
-def _c_available() -> bool:
-    try:
-        _native.load()
-    except _native.NativeBuildError:
-        return False
-    return True
-
-
-BACKENDS = [
-    "numpy",
-    pytest.param("c", marks=pytest.mark.skipif(not _c_available(), reason="no C build")),
-]
-
-
 # ---------------------------------------------------- the robot (paper, section 2, Table 1)
 
 
@@ -119,11 +105,14 @@ def test_command_frame_and_physics_step() -> None:
     assert fw.ticks_per_step == 2
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", ["numpy", "c"])
 def test_watchdog_stops_the_robot_at_the_sixth_missed_frame(backend: str) -> None:
     # chosen: 6 frames = 0.1 s at 60 Hz (config.CommunicationConfig)
     assert CFG.communication.watchdog_frames == 6
-    fw = Firmware(1, backend=backend)
+    try:
+        fw = Firmware(1, backend=backend)
+    except _native.NativeBuildError:
+        pytest.skip("no C build")
     plant = RigidBodyPlant(1, dt=fw.physics_dt)
     fw.receive([RobotCommand(robot_id=0, speed=1000, dribble=10)])
     for _ in range(10):
