@@ -67,14 +67,7 @@ from numpy.typing import NDArray
 
 from envs import constants as C
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig
-from envs.world_geometry import (
-    Prisms,
-    add_box,
-    field_markings,
-    goal_boxes,
-    hull_vertices,
-    wall_boxes,
-)
+from envs.world_geometry import HIDDEN_RGBA, add_field, hull_vertices
 from firmware_model import kinematics
 from firmware_model.config import GRAVITY_M_S2, RobotConfig
 from firmware_model.plant import reflected_rotor_mass
@@ -97,10 +90,6 @@ TEAM_RGBA = {"blue": (0.15, 0.35, 1.0, 1.0), "yellow": (1.0, 0.85, 0.1, 1.0)}
 _TEAM_DOT_RADIUS_M = 0.025  # SSL-Vision standard pattern: 50 mm centre dot
 _ROBOT_RGBA = (0.12, 0.12, 0.12, 1.0)
 _BALL_RGBA = (1.0, 0.45, 0.0, 1.0)
-_FLOOR_RGBA = (0.1, 0.45, 0.15, 1.0)
-_LINE_RGBA = (1.0, 1.0, 1.0, 1.0)
-_WALL_RGBA = (0.2, 0.2, 0.2, 1.0)
-_HIDDEN_RGBA = (0.5, 0.5, 0.5, 0.0)
 _OFFSCREEN = (1920, 1080)
 
 _INTEGRATOR = {
@@ -158,7 +147,7 @@ def _robot_defaults(
         physics.robot_restitution, physics.contact_stiffness, physics.timestep_s
     )
     collision.geom.solimp = CONTACT_SOLIMP
-    collision.geom.rgba = _HIDDEN_RGBA
+    collision.geom.rgba = HIDDEN_RGBA
     return visual, collision
 
 
@@ -325,63 +314,6 @@ def _world_spec(field: FieldConfig, physics: PhysicsConfig) -> mujoco.MjSpec:
     return spec
 
 
-def _add_field(spec: mujoco.MjSpec, field: FieldConfig, physics: PhysicsConfig) -> None:
-    """The floor, the field markings, the outer walls and the goals."""
-    world = spec.worldbody
-    # floor: collides with the ball only; critically damped, bounces are the ball model's
-    floor_size = [field.wall_inner_x_m + field.wall_thickness_m]
-    floor_size += [field.wall_inner_y_m + field.wall_thickness_m, 0.05]
-    world.add_geom(
-        name=C.FLOOR_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=floor_size,
-        contype=C.BIT_FLOOR,
-        conaffinity=0,
-        condim=1,
-        priority=3,
-        solref=list(physics.floor_solref),
-        rgba=_FLOOR_RGBA,
-    )
-    visual = {"contype": 0, "conaffinity": 0, "group": C.GROUP_VISUAL}
-    shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-    markings = field_markings(field)
-    spec.add_mesh(
-        name=C.MARKINGS_GEOM, uservert=markings.vertices, userface=markings.faces, inertia=shell
-    )
-    world.add_geom(
-        name=C.MARKINGS_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname=C.MARKINGS_GEOM,
-        rgba=_LINE_RGBA,
-        **visual,
-    )
-
-    # walls: tall invisible collision boxes; one visual mesh for walls and goals
-    walls = wall_boxes(field, field.wall_collision_height_m)
-    goals = goal_boxes(field)
-    wall_kw = {"contype": C.BIT_WALL, "conaffinity": 0, "condim": 1, "priority": 0}
-    for name, box in walls.items():
-        add_box(world, name, box, group=C.GROUP_COLLISION, rgba=_HIDDEN_RGBA, **wall_kw)
-    for name, box in goals.items():
-        add_box(world, name, box, group=C.GROUP_COLLISION, rgba=_WALL_RGBA, **wall_kw)
-    wall_mesh = Prisms()
-    for box in [*wall_boxes(field, field.wall_height_m).values(), *goals.values()]:
-        wall_mesh.box(*box)
-    spec.add_mesh(
-        name=C.WALLS_VISUAL_GEOM,
-        uservert=wall_mesh.vertices,
-        userface=wall_mesh.faces,
-        inertia=shell,
-    )
-    world.add_geom(
-        name=C.WALLS_VISUAL_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname=C.WALLS_VISUAL_GEOM,
-        rgba=_WALL_RGBA,
-        **visual,
-    )
-
-
 def _add_ball(world: mujoco.MjsBody, ball: BallConfig, physics: PhysicsConfig) -> None:
     """The ball: a sphere on a free joint (last in ``qpos``)."""
     ball_body = world.add_body(name=C.BALL_BODY, pos=[0.0, 0.0, ball.radius_m])
@@ -430,7 +362,7 @@ def build_world(
 
     spec = _world_spec(field, physics)
     world = spec.worldbody
-    _add_field(spec, field, physics)
+    add_field(spec, field, physics)
 
     # robots: one spec, a copy attached per robot
     robot_spec = build_robot_spec(robot, ball, physics)

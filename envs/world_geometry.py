@@ -1,7 +1,7 @@
 """The static geometry of the simulated world, for :mod:`envs.world`'s ``MjSpec`` builder:
-the robot's hull (a cylinder cut by the flat front's chord), the field markings as one
-mesh of flat prisms, and the boxes of the outer walls and the goals, all from the shared
-configs.
+the robot's hull (a cylinder cut by the flat front's chord), and the field (:func:`add_field`:
+the floor, the markings as one mesh of flat prisms, the boxes of the outer walls and the
+goals), all from the shared configs.
 """
 
 from __future__ import annotations
@@ -13,10 +13,26 @@ import mujoco
 import numpy as np
 
 from envs import constants as C
-from envs.field_config import FieldConfig
+from envs.field_config import FieldConfig, PhysicsConfig
 from firmware_model.config import RobotConfig
 
-__all__ = ["Prisms", "add_box", "goal_boxes", "hull_vertices", "field_markings", "wall_boxes"]
+__all__ = [
+    "HIDDEN_RGBA",
+    "Prisms",
+    "add_box",
+    "add_field",
+    "field_markings",
+    "goal_boxes",
+    "hull_vertices",
+    "wall_boxes",
+]
+
+FLOOR_RGBA = (0.1, 0.45, 0.15, 1.0)
+LINE_RGBA = (1.0, 1.0, 1.0, 1.0)
+WALL_RGBA = (0.2, 0.2, 0.2, 1.0)
+HIDDEN_RGBA = (0.5, 0.5, 0.5, 0.0)
+"""Colours of the floor, the field lines, the walls and goals, and the invisible
+collision geoms."""
 
 _HULL_ARC_SEGMENTS = 32
 _MARKING_ARC_SEGMENTS = 48
@@ -154,4 +170,61 @@ def add_box(body: mujoco.MjsBody, name: str | None, box: tuple[float, ...], **kw
         pos=[0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)],
         size=[0.5 * (x1 - x0), 0.5 * (y1 - y0), 0.5 * (z1 - z0)],
         **kw,
+    )
+
+
+def add_field(spec: mujoco.MjSpec, field: FieldConfig, physics: PhysicsConfig) -> None:
+    """The floor, the field markings, the outer walls and the goals."""
+    world = spec.worldbody
+    # floor: collides with the ball only; critically damped, bounces are the ball model's
+    floor_size = [field.wall_inner_x_m + field.wall_thickness_m]
+    floor_size += [field.wall_inner_y_m + field.wall_thickness_m, 0.05]
+    world.add_geom(
+        name=C.FLOOR_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=floor_size,
+        contype=C.BIT_FLOOR,
+        conaffinity=0,
+        condim=1,
+        priority=3,
+        solref=list(physics.floor_solref),
+        rgba=FLOOR_RGBA,
+    )
+    visual = {"contype": 0, "conaffinity": 0, "group": C.GROUP_VISUAL}
+    shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+    markings = field_markings(field)
+    spec.add_mesh(
+        name=C.MARKINGS_GEOM, uservert=markings.vertices, userface=markings.faces, inertia=shell
+    )
+    world.add_geom(
+        name=C.MARKINGS_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=C.MARKINGS_GEOM,
+        rgba=LINE_RGBA,
+        **visual,
+    )
+
+    # walls: tall invisible collision boxes; one visual mesh for walls and goals
+    walls = wall_boxes(field, field.wall_collision_height_m)
+    goals = goal_boxes(field)
+    wall_kw = {"contype": C.BIT_WALL, "conaffinity": 0, "condim": 1, "priority": 0}
+    for name, box in walls.items():
+        add_box(world, name, box, group=C.GROUP_COLLISION, rgba=HIDDEN_RGBA, **wall_kw)
+    for name, box in goals.items():
+        add_box(world, name, box, group=C.GROUP_COLLISION, rgba=WALL_RGBA, **wall_kw)
+    wall_mesh = Prisms()
+    for box in [*wall_boxes(field, field.wall_height_m).values(), *goals.values()]:
+        wall_mesh.box(*box)
+    spec.add_mesh(
+        name=C.WALLS_VISUAL_GEOM,
+        uservert=wall_mesh.vertices,
+        userface=wall_mesh.faces,
+        inertia=shell,
+    )
+    world.add_geom(
+        name=C.WALLS_VISUAL_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname=C.WALLS_VISUAL_GEOM,
+        rgba=WALL_RGBA,
+        **visual,
     )
