@@ -18,11 +18,11 @@ reconstruction** of such a throw-in, the usual SSL set-piece approach:
    ``align_angle_rad`` of ``u`` and its speed below ``settle_speed_m_s`` for
    ``aligned_frames`` consecutive frames (the same test as circle-and-pass's step 1),
    APPROACH: drive along ``u`` into the ball and kick, straight, normal mode
-   (:class:`classical.circle_pass.ApproachKick`, shared with circle-and-pass so that the two
+   (:class:`classical.set_piece.ApproachKick`, shared with circle-and-pass so that the two
    skills differ only in how they get behind the ball).
 
 Both skills read the same latency-compensated state
-(:class:`classical.circle_pass.LatencyCompensator`) so that the comparison is fair.
+(:class:`classical.set_piece.LatencyCompensator`) so that the comparison is fair.
 """
 
 from __future__ import annotations
@@ -32,31 +32,28 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from classical.circle_pass import (
-    APPROACH,
-    DONE,
-    ApproachKick,
-    CompensatedSkill,
-    LatencyCompensator,
-    ball_has_left,
-    to_robot_frame,
-    unit_vector,
-)
+from classical import set_piece as sp
 from classical.field import BallConfig, FieldConfig
+from classical.path_follow import PathFollower
 from classical.rrt import (
     ERRT,
-    FRAME_PERIOD_S,
     ERRTConfig,
-    PathFollower,
     Plan,
     field_bounds,
-    limit_change,
     path_is_clear,
     shrink_at,
     world_obstacles,
 )
+from classical.set_piece import (
+    APPROACH,
+    ApproachKick,
+    CompensatedSkill,
+    LatencyCompensator,
+    to_robot_frame,
+    unit_vector,
+)
 from classical.world import WorldArrays, wrap_angle
-from firmware_model.config import RobotConfig
+from firmware_model.config import FRAME_PERIOD_S, RobotConfig
 from firmware_model.packet import RobotCommand
 
 __all__ = ["GO", "TraditionalThrowIn"]
@@ -77,14 +74,11 @@ class TraditionalThrowIn(CompensatedSkill):
         aligned_frames: consecutive frames both (and the speed test) must hold.
         settle_speed_m_s: speed below which the robot counts as settled at K.
         replan_distance_m: replan when K moved farther than this since the last plan.
-        heading_gain: P gain on the heading error, 1/s.
-        max_omega_rad_s: angular speed limit.
-        approach_speed_m_s: speed of the final approach to the ball.
-        approach_acceleration_m_s2: speed-up of the approach (None: A_R); see
-            :class:`ApproachKick`.
-        lateral_gain: gain that holds the pass line during the approach, 1/s.
-        arrival_speed_m_s: planned ball speed at the receiver (sets the kick power).
-        kick_power: fixed kick power instead (None: computed).
+        heading_gain, max_omega_rad_s, approach_speed_m_s, approach_acceleration_m_s2,
+            lateral_gain, arrival_speed_m_s, kick_power: the heading servo and the approach
+            (:class:`~classical.set_piece.ApproachKick`), as for
+            :class:`~classical.circle_pass.CirclePass`; the defaults are the shared ones of
+            :mod:`classical.set_piece`.
         planner: ERRT parameters.
         seed: seed of the planner's generator, re-created at every :meth:`reset` so that an
             episode's plans do not depend on earlier episodes.
@@ -102,17 +96,17 @@ class TraditionalThrowIn(CompensatedSkill):
         standoff_m: float = 0.16,
         ball_clearance_m: float = 0.02,
         robot_clearance_m: float = 0.05,
-        position_tolerance_m: float = 0.02,
-        align_angle_rad: float = 0.04,
-        aligned_frames: int = 3,
-        settle_speed_m_s: float = 0.15,
+        position_tolerance_m: float = sp.POSITION_TOLERANCE_M,
+        align_angle_rad: float = sp.ALIGN_ANGLE_RAD,
+        aligned_frames: int = sp.ALIGNED_FRAMES,
+        settle_speed_m_s: float = sp.SETTLE_SPEED_M_S,
         replan_distance_m: float = 0.02,
-        heading_gain: float = 8.0,
-        max_omega_rad_s: float = 12.0,
-        approach_speed_m_s: float = 0.8,
+        heading_gain: float = sp.HEADING_GAIN,
+        max_omega_rad_s: float = sp.MAX_OMEGA_RAD_S,
+        approach_speed_m_s: float = sp.APPROACH_SPEED_M_S,
         approach_acceleration_m_s2: float | None = None,
-        lateral_gain: float = 6.0,
-        arrival_speed_m_s: float = 1.5,
+        lateral_gain: float = sp.LATERAL_GAIN,
+        arrival_speed_m_s: float = sp.ARRIVAL_SPEED_M_S,
         kick_power: int | None = None,
         planner: ERRTConfig | None = None,
         seed: int = 0,
@@ -145,36 +139,24 @@ class TraditionalThrowIn(CompensatedSkill):
         self.heading_gain = float(heading_gain)
         self.max_omega_rad_s = float(max_omega_rad_s)
         self.approach = ApproachKick(
-            speed_m_s=approach_speed_m_s,
-            acceleration_m_s2=approach_acceleration_m_s2,
-            lateral_gain=lateral_gain,
-            heading_gain=heading_gain,
-            max_omega_rad_s=max_omega_rad_s,
-            arrival_speed_m_s=arrival_speed_m_s,
-            kick_power=kick_power,
-        )
+            approach_speed_m_s, approach_acceleration_m_s2, lateral_gain, heading_gain,
+            max_omega_rad_s, arrival_speed_m_s, kick_power,
+        )  # fmt: skip
         self.planner_config = planner or ERRTConfig(step_m=0.08)
         self.seed = int(seed)
-        self.compensator = self.make_compensator(compensator)
         self.bounds = field_bounds(self.field, self.robot)
         self.follower = PathFollower(self.limits)
-        self.target: NDArray[np.float64] | None = None
-        self.reset(None)
+        self._begin(compensator)
 
     def reset(self, target: ArrayLike | None) -> None:
         """Start a new throw-in towards the receiver at ``target`` ((2,) m; None keeps the
         previous receiver)."""
-        self._set_target(target)
-        self.phase = GO
+        self._start(target, GO)
         self.planner = ERRT(np.random.default_rng(self.seed), self.planner_config)
         self.follower.reset()
         self.plan: Plan | None = None
         self.planned_goal: NDArray[np.float64] | None = None
         self.plans = 0
-        self.aligned_count = 0
-        self.previous = np.zeros(2)
-        self.omega = 0.0
-        self._approach_ball: NDArray[np.float64] | None = None
 
     def kick_position(self, ball: ArrayLike) -> NDArray[np.float64]:
         """K: ``standoff_m`` behind the ball on the line from the receiver through it."""
@@ -188,16 +170,9 @@ class TraditionalThrowIn(CompensatedSkill):
         ball = world.ball[:2].astype(np.float64)
         pos = world.robots[row, :2].astype(np.float64)
         yaw = float(world.robots[row, 2])
-        if self.phase == DONE or (
-            self.phase == APPROACH
-            and self._approach_ball is not None
-            and ball_has_left(world, self._approach_ball)
-        ):
-            self.phase = DONE
-            self.previous = limit_change(np.zeros(2), self.previous, self.limits, FRAME_PERIOD_S)
-            self.omega = 0.0
-            vx, vy = to_robot_frame(self.previous, yaw)
-            return RobotCommand.from_si(robot_id, vx, vy, 0.0)
+        done = self._finished(world, robot_id, yaw)
+        if done is not None:
+            return done
         if self.phase == APPROACH:
             return self._approach(world, row, ball)
 
@@ -246,10 +221,3 @@ class TraditionalThrowIn(CompensatedSkill):
             return True
         ahead = self.follower.remaining(pos)
         return not path_is_clear(ahead, shrink_at(pos, obstacles))
-
-    def _approach(self, world: WorldArrays, row: int, ball: NDArray[np.float64]) -> RobotCommand:
-        assert self.target is not None
-        cmd, self.previous, self.omega = self.approach.command(
-            world, row, ball, self.target, self.previous, self.limits, self.robot, self.ball
-        )
-        return cmd

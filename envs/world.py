@@ -57,6 +57,7 @@ Time: the default step is 1/600 s (:class:`~envs.field_config.PhysicsConfig`), 1
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -66,6 +67,7 @@ from numpy.typing import NDArray
 
 from envs import constants as C
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig
+from envs.world_geometry import HIDDEN_RGBA, add_field, hull_vertices
 from firmware_model import kinematics
 from firmware_model.config import GRAVITY_M_S2, RobotConfig
 from firmware_model.plant import reflected_rotor_mass
@@ -88,13 +90,7 @@ TEAM_RGBA = {"blue": (0.15, 0.35, 1.0, 1.0), "yellow": (1.0, 0.85, 0.1, 1.0)}
 _TEAM_DOT_RADIUS_M = 0.025  # SSL-Vision standard pattern: 50 mm centre dot
 _ROBOT_RGBA = (0.12, 0.12, 0.12, 1.0)
 _BALL_RGBA = (1.0, 0.45, 0.0, 1.0)
-_FLOOR_RGBA = (0.1, 0.45, 0.15, 1.0)
-_LINE_RGBA = (1.0, 1.0, 1.0, 1.0)
-_WALL_RGBA = (0.2, 0.2, 0.2, 1.0)
-_HIDDEN_RGBA = (0.5, 0.5, 0.5, 0.0)
 _OFFSCREEN = (1920, 1080)
-_HULL_ARC_SEGMENTS = 32
-_MARKING_ARC_SEGMENTS = 48
 
 _INTEGRATOR = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -127,148 +123,65 @@ def restitution_solref(
 
 
 # ----------------------------------------------------------------------------------------
-# meshes
-# ----------------------------------------------------------------------------------------
-
-
-class _Prisms:
-    """Collects convex quads (CCW, in the xy plane) extruded in z into one mesh."""
-
-    def __init__(self) -> None:
-        self.vertices: list[float] = []
-        self.faces: list[int] = []
-
-    def quad(self, corners: Sequence[tuple[float, float]], z0: float, z1: float) -> None:
-        base = len(self.vertices) // 3
-        for z in (z0, z1):
-            for x, y in corners:
-                self.vertices += [x, y, z]
-        b, t = base, base + 4
-        self.faces += [b, b + 2, b + 1, b, b + 3, b + 2]  # bottom, normal -z
-        self.faces += [t, t + 1, t + 2, t, t + 2, t + 3]  # top, normal +z
-        for i in range(4):
-            j = (i + 1) % 4
-            self.faces += [b + i, b + j, t + j, b + i, t + j, t + i]
-
-    def box(self, x0: float, x1: float, y0: float, y1: float, z0: float, z1: float) -> None:
-        self.quad([(x0, y0), (x1, y0), (x1, y1), (x0, y1)], z0, z1)
-
-    def line(self, p: tuple[float, float], q: tuple[float, float], width: float, z: float) -> None:
-        """A straight line of ``width`` from ``p`` to ``q`` (centre line)."""
-        dx, dy = q[0] - p[0], q[1] - p[1]
-        n = math.hypot(dx, dy)
-        ox, oy = -dy / n * 0.5 * width, dx / n * 0.5 * width
-        corners = [(p[0] - ox, p[1] - oy), (q[0] - ox, q[1] - oy)]
-        corners += [(q[0] + ox, q[1] + oy), (p[0] + ox, p[1] + oy)]
-        self.quad(corners, 0.0, z)
-
-    def arc(
-        self,
-        centre: tuple[float, float],
-        radius: float,
-        width: float,
-        start: float,
-        stop: float,
-        z: float,
-        segments: int,
-    ) -> None:
-        """A circular line of ``width`` centred on ``radius``, angles ``start`` to ``stop``."""
-        ri, ro = radius - 0.5 * width, radius + 0.5 * width
-        cx, cy = centre
-        angles = np.linspace(start, stop, segments + 1)
-        for a0, a1 in zip(angles[:-1], angles[1:], strict=True):
-            c0, s0, c1, s1 = math.cos(a0), math.sin(a0), math.cos(a1), math.sin(a1)
-            corners = [(cx + ri * c0, cy + ri * s0), (cx + ro * c0, cy + ro * s0)]
-            corners += [(cx + ro * c1, cy + ro * s1), (cx + ri * c1, cy + ri * s1)]
-            self.quad(corners, 0.0, z)
-
-
-def _hull_vertices(robot: RobotConfig) -> list[float]:
-    """Vertices of the robot's hull: the cylinder cut by the flat front's chord."""
-    g = robot.geometry
-    half_angle = math.atan2(g.front_half_width_m, g.front_distance_m)
-    angles = np.linspace(half_angle, 2.0 * math.pi - half_angle, _HULL_ARC_SEGMENTS + 1)
-    vertices: list[float] = []
-    for z in (0.0, g.height_m):
-        for a in angles:
-            vertices += [g.radius_m * math.cos(a), g.radius_m * math.sin(a), z]
-    return vertices
-
-
-def _markings(field: FieldConfig) -> _Prisms:
-    """The field lines of the 2015 rules as one visual mesh."""
-    f, mesh = field, _Prisms()
-    w, z = f.line_width_m, f.marking_thickness_m
-    hl, hw = f.half_length_m - 0.5 * w, f.half_width_m - 0.5 * w  # line centres
-    mesh.line((-hl - 0.5 * w, hw), (hl + 0.5 * w, hw), w, z)  # touch lines
-    mesh.line((-hl - 0.5 * w, -hw), (hl + 0.5 * w, -hw), w, z)
-    mesh.line((hl, -hw), (hl, hw), w, z)  # goal lines
-    mesh.line((-hl, -hw), (-hl, hw), w, z)
-    mesh.line((0.0, -hw), (0.0, hw), w, z)  # halfway line
-    mesh.arc(
-        (0.0, 0.0),
-        f.center_circle_radius_m - 0.5 * w,
-        w,
-        0.0,
-        2 * math.pi,
-        z,
-        _MARKING_ARC_SEGMENTS,
-    )
-    r, s = f.defense_radius_m - 0.5 * w, 0.5 * f.defense_stretch_m
-    q = _MARKING_ARC_SEGMENTS // 4
-    for side in (1.0, -1.0):
-        gx = side * f.half_length_m
-        mesh.line((gx - side * r, -s), (gx - side * r, s), w, z)
-        if side > 0:
-            mesh.arc((gx, s), r, w, 0.5 * math.pi, math.pi, z, q)
-            mesh.arc((gx, -s), r, w, math.pi, 1.5 * math.pi, z, q)
-        else:
-            mesh.arc((gx, s), r, w, 0.0, 0.5 * math.pi, z, q)
-            mesh.arc((gx, -s), r, w, -0.5 * math.pi, 0.0, z, q)
-    return mesh
-
-
-def _wall_boxes(field: FieldConfig, height: float) -> dict[str, tuple[float, ...]]:
-    """Outer walls as ``name -> (x0, x1, y0, y1, z0, z1)``; corners belong to the x walls."""
-    f, t = field, field.wall_thickness_m
-    ix, iy = f.wall_inner_x_m, f.wall_inner_y_m
-    return {
-        "wall_pos_x": (ix, ix + t, -iy - t, iy + t, 0.0, height),
-        "wall_neg_x": (-ix - t, -ix, -iy - t, iy + t, 0.0, height),
-        "wall_pos_y": (-ix, ix, iy, iy + t, 0.0, height),
-        "wall_neg_y": (-ix, ix, -iy - t, -iy, 0.0, height),
-    }
-
-
-def _goal_boxes(field: FieldConfig) -> dict[str, tuple[float, ...]]:
-    """Goal walls as ``name -> (x0, x1, y0, y1, z0, z1)``; the inside is open to the field."""
-    f = field
-    t, d, h = f.goal_wall_thickness_m, f.goal_depth_m, f.goal_height_m
-    hl, gw = f.half_length_m, 0.5 * f.goal_width_m
-    boxes: dict[str, tuple[float, ...]] = {}
-    for name, side in zip(C.GOAL_NAMES, (1.0, -1.0), strict=True):
-        bx0, bx1 = sorted((side * (hl + d), side * (hl + d + t)))
-        sx0, sx1 = sorted((side * hl, side * (hl + d)))
-        boxes[f"{name}_back"] = (bx0, bx1, -gw - t, gw + t, 0.0, h)
-        boxes[f"{name}_pos_y"] = (sx0, sx1, gw, gw + t, 0.0, h)
-        boxes[f"{name}_neg_y"] = (sx0, sx1, -gw - t, -gw, 0.0, h)
-    return boxes
-
-
-def _add_box(body: mujoco.MjsBody, name: str | None, box: tuple[float, ...], **kw) -> None:
-    x0, x1, y0, y1, z0, z1 = box
-    body.add_geom(
-        name=name,
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        pos=[0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)],
-        size=[0.5 * (x1 - x0), 0.5 * (y1 - y0), 0.5 * (z1 - z0)],
-        **kw,
-    )
-
-
-# ----------------------------------------------------------------------------------------
 # robot
 # ----------------------------------------------------------------------------------------
+
+
+def _robot_defaults(
+    spec: mujoco.MjSpec, physics: PhysicsConfig
+) -> tuple[mujoco.MjsDefault, mujoco.MjsDefault]:
+    """The robot spec's default classes: visual geoms (no contacts, no mass) and collision
+    geoms (robot-robot and robot-wall contacts with the robots' restitution)."""
+    visual = spec.add_default(C.CLASS_VISUAL, spec.default)
+    visual.geom.contype = 0
+    visual.geom.conaffinity = 0
+    visual.geom.group = C.GROUP_VISUAL
+    visual.geom.density = 0.0
+    collision = spec.add_default(C.CLASS_COLLISION, spec.default)
+    collision.geom.contype = C.BIT_ROBOT
+    collision.geom.conaffinity = C.BIT_ROBOT | C.BIT_WALL
+    collision.geom.condim = 1
+    collision.geom.priority = 2
+    collision.geom.group = C.GROUP_COLLISION
+    collision.geom.solref = restitution_solref(
+        physics.robot_restitution, physics.contact_stiffness, physics.timestep_s
+    )
+    collision.geom.solimp = CONTACT_SOLIMP
+    collision.geom.rgba = HIDDEN_RGBA
+    return visual, collision
+
+
+def _add_wheels(
+    spec: mujoco.MjSpec,
+    body: mujoco.MjsBody,
+    robot: RobotConfig,
+    physics: PhysicsConfig,
+    j: NDArray[np.float64],
+) -> None:
+    """The four wheel sites and their motor actuators (force along each wheel's tangent,
+    ``j`` the wheel matrix), with the wheels' viscous loss as an affine bias."""
+    g = robot.geometry
+    viscous = robot.traction.viscous_loss_n_s_m if physics.wheel_viscous_loss else 0.0
+    bias = np.zeros(10)
+    bias[2] = -viscous
+    d = g.wheel_distance_m
+    for k, alpha_deg in enumerate(g.wheel_angles_deg):
+        a = math.radians(alpha_deg)
+        body.add_site(
+            name=C.wheel_site(k), pos=[d * math.cos(a), d * math.sin(a), g.wheel_radius_m]
+        )
+        spec.add_actuator(
+            name=C.wheel_actuator(k),
+            trntype=mujoco.mjtTrn.mjTRN_SITE,
+            target=C.wheel_site(k),
+            gear=[j[k, 0], j[k, 1], 0.0, 0.0, 0.0, 0.0],
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            gainprm=[1.0] + [0.0] * 9,
+            biastype=mujoco.mjtBias.mjBIAS_AFFINE if viscous else mujoco.mjtBias.mjBIAS_NONE,
+            biasprm=bias.tolist(),
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+            forcelimited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
 
 
 def build_robot_spec(
@@ -292,24 +205,9 @@ def build_robot_spec(
     g = robot.geometry
     spec = mujoco.MjSpec()
 
-    visual = spec.add_default(C.CLASS_VISUAL, spec.default)
-    visual.geom.contype = 0
-    visual.geom.conaffinity = 0
-    visual.geom.group = C.GROUP_VISUAL
-    visual.geom.density = 0.0
-    collision = spec.add_default(C.CLASS_COLLISION, spec.default)
-    collision.geom.contype = C.BIT_ROBOT
-    collision.geom.conaffinity = C.BIT_ROBOT | C.BIT_WALL
-    collision.geom.condim = 1
-    collision.geom.priority = 2
-    collision.geom.group = C.GROUP_COLLISION
-    collision.geom.solref = restitution_solref(
-        physics.robot_restitution, physics.contact_stiffness, physics.timestep_s
-    )
-    collision.geom.solimp = CONTACT_SOLIMP
-    collision.geom.rgba = _HIDDEN_RGBA
+    visual, collision = _robot_defaults(spec, physics)
 
-    spec.add_mesh(name=C.HULL_MESH, uservert=_hull_vertices(robot))
+    spec.add_mesh(name=C.HULL_MESH, uservert=hull_vertices(robot))
 
     j = kinematics.wheel_matrix(g)
     rotor = reflected_rotor_mass(robot) if physics.reflected_rotor_inertia else 0.0
@@ -357,27 +255,7 @@ def build_robot_spec(
     )
     body.add_site(name=C.FRONT_SITE, pos=[g.front_distance_m, 0.0, ball.radius_m])
 
-    viscous = robot.traction.viscous_loss_n_s_m if physics.wheel_viscous_loss else 0.0
-    bias = np.zeros(10)
-    bias[2] = -viscous
-    d = g.wheel_distance_m
-    for k, alpha_deg in enumerate(g.wheel_angles_deg):
-        a = math.radians(alpha_deg)
-        body.add_site(
-            name=C.wheel_site(k), pos=[d * math.cos(a), d * math.sin(a), g.wheel_radius_m]
-        )
-        spec.add_actuator(
-            name=C.wheel_actuator(k),
-            trntype=mujoco.mjtTrn.mjTRN_SITE,
-            target=C.wheel_site(k),
-            gear=[j[k, 0], j[k, 1], 0.0, 0.0, 0.0, 0.0],
-            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
-            gainprm=[1.0] + [0.0] * 9,
-            biastype=mujoco.mjtBias.mjBIAS_AFFINE if viscous else mujoco.mjtBias.mjBIAS_NONE,
-            biasprm=bias.tolist(),
-            ctrllimited=mujoco.mjtLimited.mjLIMITED_FALSE,
-            forcelimited=mujoco.mjtLimited.mjLIMITED_FALSE,
-        )
+    _add_wheels(spec, body, robot, physics, j)
     return spec
 
 
@@ -404,31 +282,8 @@ def _check_counts(n_blue: int, n_yellow: int) -> None:
             raise ValueError(f"n_{team} must be an integer in [0, {C.MAX_ROBOTS_PER_TEAM}]")
 
 
-def build_world(
-    n_blue: int,
-    n_yellow: int,
-    robot: RobotConfig | None = None,
-    field: FieldConfig | None = None,
-    ball: BallConfig | None = None,
-    physics: PhysicsConfig | None = None,
-) -> mujoco.MjSpec:
-    """The world spec: field, ``n_blue`` + ``n_yellow`` robots and the ball.
-
-    Robots are attached blue first, then yellow, by index; the ball body comes last, so
-    ``qpos`` is ``[x, y, yaw] * n_robots + [ball xyz, ball quat]`` and ``ctrl`` is four wheel
-    forces per robot in the same order. A keyframe :data:`~envs.constants.HOME_KEY` holds the
-    kick-off poses (:func:`home_poses`) with the ball at the centre spot.
-
-    Args:
-        n_blue, n_yellow: robots per team, 0 to 6 each.
-        robot, field, ball, physics: configuration; defaults when ``None``.
-    """
-    _check_counts(n_blue, n_yellow)
-    robot = RobotConfig() if robot is None else robot
-    field = FieldConfig() if field is None else field
-    ball = BallConfig() if ball is None else ball
-    physics = PhysicsConfig() if physics is None else physics
-
+def _world_spec(field: FieldConfig, physics: PhysicsConfig) -> mujoco.MjSpec:
+    """An empty world spec with the solver options, the camera statistics and the light."""
     spec = mujoco.MjSpec()
     spec.modelname = "ssl_world"
     opt = spec.option
@@ -456,69 +311,11 @@ def build_world(
         castshadow=False,
     )
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    return spec
 
-    # floor: collides with the ball only; critically damped, bounces are the ball model's
-    floor_size = [field.wall_inner_x_m + field.wall_thickness_m]
-    floor_size += [field.wall_inner_y_m + field.wall_thickness_m, 0.05]
-    world.add_geom(
-        name=C.FLOOR_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=floor_size,
-        contype=C.BIT_FLOOR,
-        conaffinity=0,
-        condim=1,
-        priority=3,
-        solref=list(physics.floor_solref),
-        rgba=_FLOOR_RGBA,
-    )
-    visual = {"contype": 0, "conaffinity": 0, "group": C.GROUP_VISUAL}
-    shell = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
-    markings = _markings(field)
-    spec.add_mesh(
-        name=C.MARKINGS_GEOM, uservert=markings.vertices, userface=markings.faces, inertia=shell
-    )
-    world.add_geom(
-        name=C.MARKINGS_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname=C.MARKINGS_GEOM,
-        rgba=_LINE_RGBA,
-        **visual,
-    )
 
-    # walls: tall invisible collision boxes; one visual mesh for walls and goals
-    walls = _wall_boxes(field, field.wall_collision_height_m)
-    goals = _goal_boxes(field)
-    wall_kw = {"contype": C.BIT_WALL, "conaffinity": 0, "condim": 1, "priority": 0}
-    for name, box in walls.items():
-        _add_box(world, name, box, group=C.GROUP_COLLISION, rgba=_HIDDEN_RGBA, **wall_kw)
-    for name, box in goals.items():
-        _add_box(world, name, box, group=C.GROUP_COLLISION, rgba=_WALL_RGBA, **wall_kw)
-    wall_mesh = _Prisms()
-    for box in [*_wall_boxes(field, field.wall_height_m).values(), *goals.values()]:
-        wall_mesh.box(*box)
-    spec.add_mesh(
-        name=C.WALLS_VISUAL_GEOM,
-        uservert=wall_mesh.vertices,
-        userface=wall_mesh.faces,
-        inertia=shell,
-    )
-    world.add_geom(
-        name=C.WALLS_VISUAL_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname=C.WALLS_VISUAL_GEOM,
-        rgba=_WALL_RGBA,
-        **visual,
-    )
-
-    # robots: one spec, a copy attached per robot
-    robot_spec = build_robot_spec(robot, ball, physics)
-    for team, count in zip(C.TEAMS, (n_blue, n_yellow), strict=True):
-        for i in range(count):
-            copy = robot_spec.copy()
-            copy.geom(C.ROBOT_TEAM_GEOM).rgba = TEAM_RGBA[team]
-            spec.attach(copy, prefix=C.robot_prefix(team, i), frame=world.add_frame())
-
-    # ball: free joint, last in qpos
+def _add_ball(world: mujoco.MjsBody, ball: BallConfig, physics: PhysicsConfig) -> None:
+    """The ball: a sphere on a free joint (last in ``qpos``)."""
     ball_body = world.add_body(name=C.BALL_BODY, pos=[0.0, 0.0, ball.radius_m])
     ball_body.add_freejoint(name=C.BALL_JOINT)
     ball_body.add_geom(
@@ -537,10 +334,66 @@ def build_world(
         rgba=_BALL_RGBA,
     )
 
+
+def build_world(
+    n_blue: int,
+    n_yellow: int,
+    robot: RobotConfig | None = None,
+    field: FieldConfig | None = None,
+    ball: BallConfig | None = None,
+    physics: PhysicsConfig | None = None,
+) -> mujoco.MjSpec:
+    """The world spec: field, ``n_blue`` + ``n_yellow`` robots and the ball.
+
+    Robots are attached blue first, then yellow, by index; the ball body comes last, so
+    ``qpos`` is ``[x, y, yaw] * n_robots + [ball xyz, ball quat]`` and ``ctrl`` is four wheel
+    forces per robot in the same order. A keyframe :data:`~envs.constants.HOME_KEY` holds the
+    kick-off poses (:func:`home_poses`) with the ball at the centre spot.
+
+    Args:
+        n_blue, n_yellow: robots per team, 0 to 6 each.
+        robot, field, ball, physics: configuration; defaults when ``None``.
+    """
+    _check_counts(n_blue, n_yellow)
+    robot = RobotConfig() if robot is None else robot
+    field = FieldConfig() if field is None else field
+    ball = BallConfig() if ball is None else ball
+    physics = PhysicsConfig() if physics is None else physics
+
+    spec = _world_spec(field, physics)
+    world = spec.worldbody
+    add_field(spec, field, physics)
+
+    # robots: one spec, a copy attached per robot
+    robot_spec = build_robot_spec(robot, ball, physics)
+    for team, count in zip(C.TEAMS, (n_blue, n_yellow), strict=True):
+        for i in range(count):
+            copy = robot_spec.copy()
+            copy.geom(C.ROBOT_TEAM_GEOM).rgba = TEAM_RGBA[team]
+            spec.attach(copy, prefix=C.robot_prefix(team, i), frame=world.add_frame())
+
+    _add_ball(world, ball, physics)
+
     poses = home_poses(n_blue, n_yellow, field)
     qpos = np.concatenate([poses.ravel(), [0.0, 0.0, ball.radius_m, 1.0, 0.0, 0.0, 0.0]])
     spec.add_key(name=C.HOME_KEY, qpos=qpos.tolist())
     return spec
+
+
+_JOINT, _BODY, _GEOM, _ACTUATOR = (
+    mujoco.mjtObj.mjOBJ_JOINT,
+    mujoco.mjtObj.mjOBJ_BODY,
+    mujoco.mjtObj.mjOBJ_GEOM,
+    mujoco.mjtObj.mjOBJ_ACTUATOR,
+)
+
+
+def _ident(m: mujoco.MjModel, obj: mujoco.mjtObj, name: str) -> int:
+    """The id of ``name`` in the compiled world (raises if it is missing)."""
+    i = mujoco.mj_name2id(m, obj, name)
+    if i < 0:
+        raise RuntimeError(f"{name!r} missing from the compiled world")
+    return i
 
 
 class World:
@@ -595,25 +448,23 @@ class World:
         self.model = self.spec.compile()
         m = self.model
         self.n_blue, self.n_yellow = int(n_blue), int(n_yellow)
-        self.n_robots = n = self.n_blue + self.n_yellow
+        self.n_robots = self.n_blue + self.n_yellow
         self.timestep_s = float(m.opt.timestep)
         self.steps_per_frame = self.physics_config.steps_per_frame
-
-        def ident(obj: mujoco.mjtObj, name: str) -> int:
-            i = mujoco.mj_name2id(m, obj, name)
-            if i < 0:
-                raise RuntimeError(f"{name!r} missing from the compiled world")
-            return i
 
         teams = [(t, i) for t, c in zip(C.TEAMS, (n_blue, n_yellow), strict=True) for i in range(c)]
         self.robot_team = tuple(t for t, _ in teams)
         self.robot_names = tuple(f"{t}_{i}" for t, i in teams)
-        jnt, body, geom, act = (
-            mujoco.mjtObj.mjOBJ_JOINT,
-            mujoco.mjtObj.mjOBJ_BODY,
-            mujoco.mjtObj.mjOBJ_GEOM,
-            mujoco.mjtObj.mjOBJ_ACTUATOR,
-        )
+        self._resolve_robots(teams)
+        self._resolve_ball_and_field()
+        self._robot_slice = slice(0, 3 * self.n_robots)
+
+    def _resolve_robots(self, teams: list[tuple[str, int]]) -> None:
+        """The robots' joint addresses, body, geom and actuator ids (checked to be the
+        leading ``qpos``/``qvel`` block and the actuators in robot order)."""
+        m, n = self.model, self.n_robots
+        ident = functools.partial(_ident, m)
+        jnt, body, geom, act = _JOINT, _BODY, _GEOM, _ACTUATOR
         joint_ids = np.array(
             [[ident(jnt, C.robot_name(t, i, jn)) for jn in C.ROBOT_JOINTS] for t, i in teams],
             dtype=np.int64,
@@ -644,6 +495,12 @@ class World:
         self.ctrl_range = m.actuator_ctrlrange.copy()
         self.ctrl_limited = m.actuator_ctrllimited.astype(bool)
 
+    def _resolve_ball_and_field(self) -> None:
+        """The ball's ids and addresses (checked to follow the robots), the floor's, the
+        walls' and goals' geom ids and the home keyframe."""
+        m, n = self.model, self.n_robots
+        ident = functools.partial(_ident, m)
+        body, geom, jnt = _BODY, _GEOM, _JOINT
         self.ball_body_id = ident(body, C.BALL_BODY)
         self.ball_geom_id = ident(geom, C.BALL_GEOM)
         self.ball_joint_id = ident(jnt, C.BALL_JOINT)
@@ -656,7 +513,6 @@ class World:
         wall_names += [f"{g}_{s}" for g in C.GOAL_NAMES for s in ("back", "pos_y", "neg_y")]
         self.wall_geom_id = np.array([ident(geom, w) for w in wall_names], dtype=np.int64)
         self.home_key_id = ident(mujoco.mjtObj.mjOBJ_KEY, C.HOME_KEY)
-        self._robot_slice = slice(0, 3 * n)
 
     # ------------------------------------------------------------------ data and views
 
