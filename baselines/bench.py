@@ -118,175 +118,74 @@ def bench_firmware(repeats: int) -> list[Row]:
     return rows
 
 
-def _raw_sim_rate(model, data, seconds: float) -> float:
-    """Simulated seconds per wall second of bare ``mj_step`` on ``model``/``data``."""
-    import mujoco
+ENV_CASES = {"1": "dk", "cp": "cp", "6v6": "soccer_6v6"}
+"""Bench key -> :func:`baselines.bench_compare.probe_case` env: DynamicKick-v0 (one robot),
+CirclePass-v0 (kicker and receiver), ``ssl_soccer_v0`` open play 6v6."""
 
-    steps = max(100, int(seconds / model.opt.timestep))
-    mujoco.mj_step(model, data, 50)
-    t0 = time.perf_counter()
-    mujoco.mj_step(model, data, steps)
-    return steps * model.opt.timestep / (time.perf_counter() - t0)
+BATCH_FIELDS = 128
+"""Fields of the batched 1-robot and CirclePass benches (``--fields``); the 6v6 bench runs a
+quarter as many (each 6v6 field has twelve robots, so as many agents as sub-envs: 32 fields,
+384 agents)."""
 
 
-def _env_rate(step: Callable[[], bool], frames: int, frame_dt: float, reset) -> float:
-    t0 = time.perf_counter()
-    for _ in range(frames):
-        if step():
-            reset()
-    return frames * frame_dt / (time.perf_counter() - t0)
+def _env_rows(key: str, case: str, frames: int, repeats: int, note: str) -> list[Row]:
+    """The best of ``repeats`` probes of one case, as rows (simulated s per wall s, total)."""
+    from baselines.bench_compare import probe_case
+    from firmware_model.config import FRAME_RATE_HZ
+
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        for name, value in probe_case(case, frames).items():
+            best[name] = max(best.get(name, 0.0), value)
+    env = best.get("field_frames_per_s", best["frames_per_s"]) / FRAME_RATE_HZ
+    raw = best["raw_frames_per_s"] / FRAME_RATE_HZ
+    return [
+        (f"sim_{key}", env, "x", f"simulated s per wall s, total; {note}, random actions"),
+        (f"raw_{key}", raw, "x", "bare mj_step of the same fields from the same states, total"),
+        (f"steps_per_s_{key}", env * FRAME_RATE_HZ, "1/s", "field frames (1/60 s), total"),
+        (f"overhead_{key}_pct", 100 * (raw / env - 1), "%", "env time over bare mj_step"),
+    ]
 
 
 def bench_sim(repeats: int) -> list[Row]:
-    """The 1-robot skill env and the 6v6 PettingZoo env against raw ``mj_step``."""
-    import gymnasium as gym
-
-    import envs  # noqa: F401
-    from envs.ssl_soccer_v0 import parallel_env
-    from firmware_model.config import FRAME_RATE_HZ
-
-    frame_dt = 1.0 / FRAME_RATE_HZ
+    """The one-field envs (``gym.make``, PettingZoo ``parallel_env``) against bare
+    ``mj_step`` of the same model from the same states, measured in pairs."""
     rows: list[Row] = []
-    # 1 robot: DynamicKick-v0 under random actions
-    env = gym.make("RoboDragons/DynamicKick-v0").unwrapped
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    acts = rng.uniform(-1, 1, (4096, 6)).astype(np.float32)
-    i = [0]
-
-    def step1() -> bool:
-        i[0] = (i[0] + 1) & 4095
-        _, _, term, trunc, _ = env.step(acts[i[0]])
-        return term or trunc
-
-    frames = 1800
-    sim_1 = max(_env_rate(step1, frames, frame_dt, env.reset) for _ in range(repeats))
-    raw_1 = max(
-        _raw_sim_rate(env.core.model, env.core.data, frames * frame_dt) for _ in range(repeats)
-    )
-    # 6v6: open play, all twelve robots under random actions
-    penv = parallel_env(scenario="open_play", n_blue=6, n_yellow=6)
-    penv.reset(seed=0)
-
-    def step12() -> bool:
-        actions = {a: acts[(i[0] + k) & 4095] for k, a in enumerate(penv.agents)}
-        i[0] = (i[0] + 1) & 4095
-        _, _, term, trunc, _ = penv.step(actions)
-        return not penv.agents or any(term.values()) or any(trunc.values())
-
-    frames12 = 600
-    sim_6v6 = max(
-        _env_rate(step12, frames12, frame_dt, lambda: penv.reset()) for _ in range(repeats)
-    )
-    core = penv.unwrapped.core if hasattr(penv, "unwrapped") else penv.core
-    raw_6v6 = max(_raw_sim_rate(core.model, core.data, frames12 * frame_dt) for _ in range(repeats))
-    for key, value, note in (
-        ("sim_1", sim_1, "RoboDragons/DynamicKick-v0, random actions, full loop"),
-        ("raw_1", raw_1, "bare mj_step of the same model"),
-        ("sim_6v6", sim_6v6, "ssl_soccer_v0 open_play 6v6, random actions, full loop"),
-        ("raw_6v6", raw_6v6, "bare mj_step of the same model"),
-    ):
-        rows.append((key, value, "x", f"simulated s per wall s; {note}"))
-    rows.append(("steps_per_s_1", sim_1 * FRAME_RATE_HZ, "1/s", "env steps (1/60 s frames)"))
-    rows.append(("steps_per_s_6v6", sim_6v6 * FRAME_RATE_HZ, "1/s", "env steps (1/60 s frames)"))
-    rows.append(("overhead_1_pct", 100 * (raw_1 / sim_1 - 1), "%", "env time over raw mj_step"))
-    rows.append(
-        ("overhead_6v6_pct", 100 * (raw_6v6 / sim_6v6 - 1), "%", "env time over raw mj_step")
-    )
+    for key, env in ENV_CASES.items():
+        frames = 600 if key == "6v6" else 1800
+        note = {"1": "RoboDragons/DynamicKick-v0", "cp": "RoboDragons/CirclePass-v0"}.get(
+            key, "ssl_soccer_v0 open_play 6v6"
+        )
+        rows += _env_rows(key, f"{env}_1", frames, repeats, note + ", one field")
     return rows
 
 
-BATCH_FIELDS = 128
-"""Fields of the batched 1-robot bench (``--fields``); the 6v6 bench runs a quarter as many
-(each 6v6 field has twelve robots, so as many agents as sub-envs: 32 fields, 384 agents)."""
-
-
-def _batch_rates(make_env, frames: int, repeats: int, seed: int = 0) -> tuple[float, float]:
-    """(env, raw) simulated s per wall s of a batched env under fixed random actions, totals
-    over its fields, measured in pairs: at each frame every field's ``MjData`` is saved, the
-    fields are stepped by bare ``mj_step`` (one frame's physics steps each, timed), restored,
-    and then the env steps the frame (timed). Both thus see the same states and the same
-    machine load; the best of ``repeats`` runs of each is returned."""
-    import mujoco
-
-    from firmware_model.config import FRAME_RATE_HZ
-
-    env = make_env()
-    acts = np.random.default_rng(seed).uniform(-1, 1, (64, env.num_envs, 6)).astype(np.float32)
-    core = env.core
-    fields = core.n_fields
-    steps = core.steps_per_frame
-    clock = time.perf_counter
-    best_env = best_raw = 0.0
-    for _ in range(repeats):
-        env.reset(seed=seed)
-        saved = [mujoco.MjData(f.model) for f in core.fields]
-        t_env = t_raw = 0.0
-        for f in range(frames):
-            pairs = [
-                (field.model, field.data, copy)
-                for field, copy in zip(core.fields, saved, strict=True)
-            ]
-            for m, d, copy in pairs:
-                mujoco.mj_copyData(copy, m, d)
-            t0 = clock()
-            for m, d, _ in pairs:
-                mujoco.mj_step(m, d, steps)
-            t_raw += clock() - t0
-            for m, d, copy in pairs:
-                mujoco.mj_copyData(d, m, copy)
-            t0 = clock()
-            env.step(acts[f & 63])
-            t_env += clock() - t0
-        simulated = fields * frames / FRAME_RATE_HZ
-        best_env = max(best_env, simulated / t_env)
-        best_raw = max(best_raw, simulated / t_raw)
-    env.close()
-    return best_env, best_raw
-
-
 def bench_batch(repeats: int, fields: int = BATCH_FIELDS) -> list[Row]:
-    """The batched envs (one BatchCore for all fields) against bare ``mj_step`` of the same
-    fields from the same states (:func:`_batch_rates`), totals over the fields."""
-    from envs.soccer_vector import SoccerVectorEnv
-    from envs.vector import DynamicKickVectorEnv
-    from firmware_model.config import FRAME_RATE_HZ
+    """The batched envs (one :class:`~envs.core.Core` for all fields: ``gym.make_vec``,
+    ``SoccerVectorEnv``) against bare ``mj_step`` of the same fields from the same states,
+    measured in pairs, totals over the fields."""
+    rows: list[Row] = []
+    for key, env in ENV_CASES.items():
+        k = max(1, fields // 4) if key == "6v6" else fields
+        note = {"1": "RoboDragons/DynamicKick-v0", "cp": "RoboDragons/CirclePass-v0"}.get(
+            key, "ssl_soccer_v0 open_play 6v6"
+        )
+        rows += _env_rows(f"{key}_batch", f"{env}_{k}", 60 * 8, repeats, f"{k} fields of {note}")
+    return rows
+
+
+def bench_core(repeats: int) -> list[Row]:
+    """The core alone (no task, no view): ``Core(n_fields=K)`` stepping one robot, against
+    ``steps_per_frame`` bare ``mj_step`` calls of the same model, K = 1 and 128."""
+    from baselines.bench_core import core_overhead
 
     rows: list[Row] = []
-    fields12 = max(1, fields // 4)
-    cases = (
-        (
-            "1",
-            fields,
-            lambda: DynamicKickVectorEnv(fields),
-            max(30, 7680 // fields),
-            f"{fields} fields of RoboDragons/DynamicKick-v0 (DynamicKickVectorEnv)",
-        ),
-        (
-            "6v6",
-            fields12,
-            lambda: SoccerVectorEnv("open_play", fields12, n_blue=6, n_yellow=6),
-            max(20, 1920 // fields12),
-            f"{fields12} fields of ssl_soccer_v0 open_play 6v6 (SoccerVectorEnv)",
-        ),
-    )
-    for key, _, make_env, frames, note in cases:
-        sim, raw = _batch_rates(make_env, frames, repeats)
+    for k in (1, BATCH_FIELDS):
+        r = core_overhead(k, max(5, 1000 // k), max(3, repeats))
         rows += [
-            (
-                f"sim_{key}_batch",
-                sim,
-                "x",
-                f"simulated s per wall s, total; {note}, random actions",
-            ),
-            (
-                f"raw_{key}_batch",
-                raw,
-                "x",
-                "bare mj_step of the same fields from the same states, total",
-            ),
-            (f"steps_per_s_{key}_batch", sim * FRAME_RATE_HZ, "1/s", "field frames, total"),
-            (f"overhead_{key}_batch_pct", 100 * (raw / sim - 1), "%", "env time over raw mj_step"),
+            (f"core_{k}_frame_us", r["frame_s"] * 1e6, "us", f"Core({k} fields) step, 1 robot"),
+            (f"core_{k}_bare_us", r["bare_s"] * 1e6, "us", "bare mj_step per field frame, paired"),
+            (f"core_{k}_overhead_pct", 100 * r["overhead"], "%", "per field frame over bare"),
         ]
     return rows
 
@@ -308,9 +207,10 @@ def bench_skills(repeats: int) -> list[Row]:
 BENCHES: dict[str, Callable[[int], list[Row]]] = {
     "codec": bench_codec,
     "firmware": bench_firmware,
+    "core": bench_core,
     "sim": bench_sim,
-    "skills": bench_skills,
     "batch": bench_batch,
+    "skills": bench_skills,
 }
 
 

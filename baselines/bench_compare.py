@@ -76,7 +76,12 @@ def _paired_rates(step, reset, core_of, frames: int) -> tuple[float, float]:
     return frames / t_env, frames / t_raw
 
 
-def _probe_case(case: str, frames: int) -> dict[str, float]:
+def probe_case(case: str, frames: int) -> dict[str, float]:
+    """One case ``<env>_<fields>`` (env ``dk``, ``cp`` or ``soccer_6v6``): the env's frames
+    per wall second under fixed random actions and bare ``mj_step`` of the same fields from
+    the same states (:func:`_paired_rates`), ``frames`` frames (a batch runs an eighth of
+    them, at least 60). Batched cases add ``field_frames_per_s`` (frames times fields); their
+    ``raw_frames_per_s`` is in field frames too."""
     import gymnasium as gym
 
     import envs  # noqa: F401  (registers the ids)
@@ -145,7 +150,7 @@ def _probe_case(case: str, frames: int) -> dict[str, float]:
 
 def probe(frames: int = 1200) -> dict[str, dict[str, float]]:
     """Every case of :data:`CASES` in this process, from the current directory's packages."""
-    return {case: _probe_case(case, frames) for case in CASES}
+    return {case: probe_case(case, frames) for case in CASES}
 
 
 def _export(rev: str, dest: Path) -> None:

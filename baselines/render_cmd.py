@@ -163,8 +163,8 @@ class _ParallelDriver(_Driver):
 
 class _CoreDriver(_Driver):
     def __init__(self, n_blue: int, n_yellow: int, policy: str, seed: int) -> None:
-        from envs.priors import resolve_prior
         from envs.core import Core, SimConfig
+        from envs.priors import resolve_prior
         from envs.world import home_poses
 
         self.policy = policy
