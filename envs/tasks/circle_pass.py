@@ -184,6 +184,8 @@ class CirclePassTask:
         self._rows = np.zeros((k, 1, 8), dtype=np.int32)
         self._rows[..., 0] = 1
         self._rows[..., 3] = 8  # dribble
+        # gain, from_si's saturation and angular limit, zero
+        self._drive_consts = tuple(map(const, (3.0, 1e6, ANGULAR_SPEED_MAX_DEG_S, 0.0)))
         self._starts = config.starts
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
@@ -196,12 +198,12 @@ class CirclePassTask:
         ``3 * bearing error`` rad/s, dribbler at 8 (``RobotCommand.from_si``'s rounding)."""
         r = world.robots[:, 1]
         b = world.ball
-        omega = 3.0 * wrap(np.arctan2(b[:, 1] - r[:, 1], b[:, 0] - r[:, 0]) - r[:, 2])
-        angular = np.minimum(np.rint(np.degrees(np.minimum(np.abs(omega), 1e6))),
-                             ANGULAR_SPEED_MAX_DEG_S)  # fmt: skip
+        c = self._drive_consts
+        omega = c[0] * wrap(np.arctan2(b[:, 1] - r[:, 1], b[:, 0] - r[:, 0]) - r[:, 2])
+        angular = np.minimum(np.rint(np.degrees(np.minimum(np.abs(omega), c[1]))), c[2])
         rows = self._rows
         rows[:, 0, 5] = angular
-        rows[:, 0, 4] = (omega < 0) & (angular > 0)
+        rows[:, 0, 4] = (omega < c[3]) & (angular > c[3])
         return rows
 
     def start(self, fields: np.ndarray, truth: Any, samples: list[tuple]) -> None:
