@@ -88,11 +88,19 @@ TRACKER_POINTERS: tuple[str, ...] = (
     "bseen",
     "pend_valid",
     "camera_t",
+    "t_last",
+    "jump_t",
     "frames",
     "stale_frames",
     "robot_resets",
     "ball_outliers",
     "ball_resets",
+    "stale_measurements",
+    "bad_times",
+    "bad_positions",
+    "bad_orientations",
+    "clock_outliers",
+    "clock_jumps",
 )
 """The state pointers of ``tb_tracker``, in order."""
 
@@ -103,6 +111,7 @@ class TrackerStruct(ctypes.Structure):
     _fields_ = [
         ("n_fields", _i64),
         ("n_robots", _i64),
+        ("n_cameras", _i64),
         ("robot_r", _f64 * 2),
         ("robot_q", _f64 * 2),
         ("robot_init_rate_var", _f64 * 2),
@@ -120,6 +129,8 @@ class TrackerStruct(ctypes.Structure):
         ("ball_max_speed", _f64),
         ("ball_max_ext", _f64),
         ("tiny", _f64),
+        ("max_pos", _f64),
+        ("max_jump", _f64),
         *((name, _ptr) for name in TRACKER_POINTERS),
     ]
 
@@ -129,6 +140,8 @@ FRAME_FIELDS: tuple[str, ...] = (
     "fields",
     "t",
     "t_s",
+    "camera",
+    "camera_s",
     "present",
     "present_s",
     "ball_xy",

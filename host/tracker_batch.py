@@ -1,28 +1,56 @@
-"""The tracker of :mod:`host.tracker`, vectorised over ``K`` independent fields.
+"""The host's tracker: Kalman filters for the ball and every robot, over ``K >= 1`` fields.
 
-A batched simulation core steps ``K`` fields, each with the same ``n`` robots, in one go;
-:class:`BatchTracker` folds one camera frame per field into ``K`` sets of tracks with NumPy
-array arithmetic over all fields and robots at once (no Python loop over fields or robots
-in the per-frame path). The models, gates, resets, timeouts and the limit on extrapolation
-are those of :class:`host.tracker.Tracker`, term by term in the same float64 order (see the
-module docstring there): robots ``(x, y, yaw, vx, vy, omega)`` with the block-diagonal
-covariance whose x and y blocks are equal (one copy kept), the ball ``(x, y, vx, vy)`` with
-friction in the mean prediction, a chi-square gate on the ball, the two-outlier ball reset,
-the robot reset distance. Each field's robot numbers are the scalar tracker's bit for bit;
-the ball's agree to rounding (about 1e-14), because the ball's speed comes from
-``np.hypot`` where the scalar tracker uses ``math.hypot`` (they differ by an ulp at times).
+The paper (section 3.1): "The Rserver module receives the data sent from the SSL-Vision
+system and compensates the positions of the ball and robots by using the Kalman Filter in
+the tracker submodule." :class:`BatchTracker` is that tracker, written once over arrays of
+``K`` fields with the same ``n`` robot rows; :class:`host.tracker.Tracker` is its one-field
+view fed with :class:`host.world.Detection` frames. It answers the world at any time,
+predicting every track from its last capture time to the time asked for: that prediction
+compensates the vision latency and carries a track through missed detections.
 
-Differences from the scalar tracker, by design:
+Models
+------
+Robots: state ``(x, y, yaw, vx, vy, omega)``, constant velocity driven by continuous white
+noise acceleration (spectral densities ``robot_accel_psd`` for x and y,
+``robot_angular_accel_psd`` for yaw), measurement ``(x, y, yaw)`` with independent Gaussian
+noise; the yaw innovation is wrapped to [-pi, pi). Because the model, the noise and the
+measurement are the same for x and y and act on each coordinate separately, the 6x6
+covariance is block diagonal with three 2x2 (position, rate) blocks, and the x and y blocks
+stay equal. The filter keeps those blocks only: this is the exact linear Kalman filter for
+this model, not an approximation. A frame without a
+robot's orientation updates its position only.
 
-* The robot rows are fixed at construction (the same ``n`` robots in every field, blue
-  first, each team by id) and always present; a robot never seen is a row of zeros with
-  ``visible`` False (the scalar tracker omits it).
-* Each field has a single camera (camera id 0): a frame whose capture time does not
-  advance on that field's previous frame is ignored and counted in ``stale_frames``. With
-  one camera no measurement can be older than its track, and the fixed rows admit no
-  unknown or repeated ids, so the scalar tracker's ``stale_measurements``,
-  ``unknown_ids`` and ``duplicate_ids`` counters have no counterpart here.
+Ball: state ``(x, y, vx, vy)``, the same constant-velocity filter (``ball_accel_psd``) whose
+mean prediction also applies a constant friction deceleration ``ball_friction_m_s2`` against
+the velocity until the ball stops (the covariance uses the constant-velocity Jacobian).
+Outliers are gated on the normalised innovation squared (``ball_gate_chi2``, chi-square with
+2 degrees of freedom). A single outlier is dropped; when the next measurement is also
+outside the gate and consistent with the first (the ball was kicked or deflected), the track
+is reset to it with the velocity of the two outlying measurements.
 
+Tracks: a robot or ball not measured for longer than its timeout is reported
+``visible=False``; a measurement after a timeout starts the track afresh (zero velocity,
+wide velocity variance). Prediction never runs further than the ``*_max_extrapolation_s``
+past a track's last measurement. A robot measurement farther than
+``robot_reset_distance_m`` from its prediction (a robot put down elsewhere) restarts that
+robot's track.
+
+Ordering: frames from each camera must arrive in capture order; a frame whose ``t_capture``
+is not later than the previous frame of the same camera is ignored and counted in
+``stale_frames``. A measurement older than its track's state (from another camera that
+lags) is ignored and counted in ``stale_measurements``.
+
+Default noise figures match the simulator's RC2021 vision preset (``envs.vision``): ball
+1.0 mm, robot 1.3 mm, yaw 0.01 rad.
+
+Entry checks (issue 12: one bad datagram must not poison the host): a capture time that is
+not finite, a clock jump (``max_clock_jump_s``: one frame far from the field's latest
+accepted capture time is dropped; a second one close to it confirms the jump), a position
+that is not finite or beyond ``max_abs_position_m`` and an infinite orientation are
+dropped where they enter and counted by kind; NaN never enters the state.
+
+Layout and backends
+-------------------
 State layout: robots in one ``(12, K, n)`` array, component first so that a mask over
 ``(fields, robots)`` broadcasts over the components: rows ``x, y, yaw, vx, vy, omega`` then
 the covariance blocks ``A`` (variance of position, of yaw), ``B`` (covariance of position
@@ -55,16 +83,19 @@ import ctypes
 import functools
 import math
 import struct
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
+from classical.field import BallConfig
 from firmware_model._native import select_backend
+from firmware_model.config import ROBOT_ID_MAX
 from host import _native
 from host._native import FRAME_FIELDS, QUERY_FIELDS, TRACKER_POINTERS
-from host.tracker import TrackerConfig
 from host.world import BLUE, YELLOW, BatchWorldArrays
 
-__all__ = ["BACKENDS", "BatchTracker"]
+__all__ = ["BACKENDS", "BatchTracker", "TrackerConfig"]
 
 BACKENDS = ("auto", "c", "numpy")
 
@@ -87,9 +118,122 @@ _XYW = np.array([0, 0, 1], dtype=np.intp)
 _BALL_FLOATS = ("_bx", "_by", "_bvx", "_bvy", "_ba", "_bb", "_bc", "_bt", "_btm")
 _PENDING_FLOATS = ("_pend_x", "_pend_y", "_pend_t")
 _BALL_FLAGS = ("_bseen", "_pend_valid")
-_COUNTERS = ("frames", "stale_frames", "robot_resets", "ball_outliers", "ball_resets")
+_COUNTERS = (
+    "frames",
+    "stale_frames",
+    "robot_resets",
+    "ball_outliers",
+    "ball_resets",
+    "stale_measurements",
+    "bad_times",
+    "bad_positions",
+    "bad_orientations",
+    "clock_outliers",
+    "clock_jumps",
+)
 _F64 = np.dtype(np.float64)
+_I64 = np.dtype(np.int64)
 _BOOL = np.dtype(bool)
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker parameters; the defaults match the RC2021 vision preset.
+
+    Attributes:
+        robot_pos_sigma_m: robot position measurement noise per axis.
+        robot_yaw_sigma_rad: robot yaw measurement noise.
+        ball_pos_sigma_m: ball position measurement noise per axis.
+        robot_accel_psd: spectral density of the white-noise acceleration driving robot
+            x and y, in m^2/s^3 (variance of velocity grows by this per second).
+        robot_angular_accel_psd: the same for yaw, in rad^2/s^3.
+        ball_accel_psd: the same for the ball, in m^2/s^3.
+        ball_friction_m_s2: constant deceleration of a rolling ball used in prediction
+            (default: the rolling deceleration of :class:`classical.field.BallConfig`, the
+            figure the simulator and the skills use; 0 for a constant-velocity model).
+        robot_init_speed_sigma_m_s: velocity standard deviation of a new robot track.
+        robot_init_omega_sigma_rad_s: yaw-rate standard deviation of a new robot track.
+        ball_init_speed_sigma_m_s: velocity standard deviation of a new ball track.
+        ball_gate_chi2: gate on the ball's normalised innovation squared (18.4 is the
+            99.99 % point of chi-square with 2 degrees of freedom).
+        ball_reset_window_s: two outliers reset the ball only if this close in time.
+        ball_max_speed_m_s: two outliers reset the ball only if joining them takes no more
+            than this speed (otherwise the second becomes the new candidate).
+        robot_reset_distance_m: a robot measurement this far from its prediction restarts
+            the track.
+        robot_timeout_s: a robot unseen for longer is not visible and restarts when seen.
+        ball_timeout_s: the same for the ball.
+        robot_max_extrapolation_s: robots are predicted at most this far past their last
+            measurement.
+        ball_max_extrapolation_s: the same for the ball.
+        max_robot_id: highest robot id tracked per team; larger ids are counted and
+            ignored.
+        max_cameras: camera clocks kept per field (:class:`host.tracker.Tracker` maps the
+            first ``max_cameras`` camera ids it meets to them and counts frames of others
+            in ``unknown_cameras``).
+        max_abs_position_m: a ball or robot position with ``|x|`` or ``|y|`` above this
+            (or not finite) is implausible: that measurement is dropped and counted in
+            ``bad_positions`` (the largest SSL field, boundary included, is 13.4 m x
+            10.4 m).
+        max_clock_jump_s: a frame whose capture time lies more than this from the field's
+            latest accepted capture time (either way) is a clock jump: a single one is
+            dropped (``clock_outliers``) and never enters the state; a second one within
+            this of the first confirms it (``clock_jumps``): forward, the frame is applied
+            as usual; backward, the field's tracks and clocks restart from it.
+    """
+
+    robot_pos_sigma_m: float = 0.0013
+    robot_yaw_sigma_rad: float = 0.01
+    ball_pos_sigma_m: float = 0.0010
+    robot_accel_psd: float = 1.0
+    robot_angular_accel_psd: float = 20.0
+    ball_accel_psd: float = 0.05
+    ball_friction_m_s2: float = BallConfig().roll_deceleration_m_s2
+    robot_init_speed_sigma_m_s: float = 2.0
+    robot_init_omega_sigma_rad_s: float = 5.0
+    ball_init_speed_sigma_m_s: float = 2.0
+    ball_gate_chi2: float = 18.4
+    ball_reset_window_s: float = 0.1
+    ball_max_speed_m_s: float = 15.0
+    robot_reset_distance_m: float = 0.5
+    robot_timeout_s: float = 0.25
+    ball_timeout_s: float = 0.25
+    robot_max_extrapolation_s: float = 0.25
+    ball_max_extrapolation_s: float = 0.5
+    max_robot_id: int = ROBOT_ID_MAX
+    max_cameras: int = 8
+    max_abs_position_m: float = 10.0
+    max_clock_jump_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "robot_pos_sigma_m",
+            "robot_yaw_sigma_rad",
+            "ball_pos_sigma_m",
+            "max_abs_position_m",
+            "max_clock_jump_s",
+        ):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name} must be positive (the filter divides by it)")
+        for name in (
+            "robot_accel_psd",
+            "robot_angular_accel_psd",
+            "ball_accel_psd",
+            "ball_friction_m_s2",
+            "robot_timeout_s",
+            "ball_timeout_s",
+            "robot_max_extrapolation_s",
+            "ball_max_extrapolation_s",
+        ):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name} must be >= 0")
+        if self.max_robot_id < 0:
+            raise ValueError("max_robot_id must be >= 0")
+        if self.max_cameras < 1:
+            raise ValueError("max_cameras must be >= 1")
+        for name, value in vars(self).items():
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
 
 
 def _ball_predict(
@@ -165,6 +309,15 @@ class BatchTracker:
         robot_resets: (K,) robot tracks restarted after a jump.
         ball_outliers: (K,) ball measurements rejected by the gate.
         ball_resets: (K,) ball tracks reset by two consistent outliers.
+        stale_measurements: (K,) measurements older than their track (from a camera that
+            lags another one of the field).
+        bad_times: (K,) frames dropped for a capture time that is not finite.
+        bad_positions: (K,) ball or robot measurements dropped for a position that is not
+            finite or beyond ``max_abs_position_m``.
+        bad_orientations: (K,) robot measurements dropped for an infinite orientation (NaN
+            means "no orientation": the position is used).
+        clock_outliers: (K,) frames dropped as a single clock jump (``max_clock_jump_s``).
+        clock_jumps: (K,) clock jumps confirmed by a second frame.
 
     The counters are updated in place; read them, do not rebind them.
     """
@@ -176,6 +329,7 @@ class BatchTracker:
         robot_ids: np.ndarray,
         robot_team: np.ndarray,
         backend: str = "auto",
+        n_cameras: int = 1,
     ) -> None:
         """Create ``n_fields`` empty sets of tracks.
 
@@ -187,6 +341,7 @@ class BatchTracker:
                 the rows must list blue then yellow, each team by increasing id.
             backend: ``"c"``, ``"numpy"`` or ``"auto"`` (C if it compiles, else NumPy with
                 a :class:`RuntimeWarning`); see the module docstring.
+            n_cameras: camera clocks per field (``camera`` of :meth:`update` indexes them).
 
         Raises:
             ValueError: a bad ``n_fields`` or ``backend``, shapes that disagree, an id out
@@ -201,6 +356,9 @@ class BatchTracker:
             raise ValueError(f"n_fields must be an int, got {n_fields!r}")
         if n_fields < 1:
             raise ValueError(f"n_fields must be >= 1, got {n_fields}")
+        if isinstance(n_cameras, bool) or not isinstance(n_cameras, int) or n_cameras < 1:
+            raise ValueError(f"n_cameras must be an int >= 1, got {n_cameras!r}")
+        self.n_cameras = n_cameras
         ids = np.asarray(robot_ids)
         team = np.asarray(robot_team)
         if ids.ndim != 1 or team.shape != ids.shape:
@@ -258,14 +416,13 @@ class BatchTracker:
             setattr(self, name, np.zeros(k))
         for name in _BALL_FLAGS:
             setattr(self, name, np.zeros(k, dtype=bool))
-        # NaN: no frame yet (no capture time compares as not later than it, as the scalar
-        # tracker accepts any first frame).
-        self._camera_t = np.full(k, np.nan)
-        self.frames = np.zeros(k, dtype=np.int64)
-        self.stale_frames = np.zeros(k, dtype=np.int64)
-        self.robot_resets = np.zeros(k, dtype=np.int64)
-        self.ball_outliers = np.zeros(k, dtype=np.int64)
-        self.ball_resets = np.zeros(k, dtype=np.int64)
+        # NaN: no frame yet (no capture time compares as not later than it: any first
+        # frame is accepted), no clock jump pending.
+        self._camera_t = np.full((k, n_cameras), np.nan)
+        self._t_last = np.full(k, np.nan)
+        self._jump_t = np.full(k, np.nan)
+        for name in _COUNTERS:
+            setattr(self, name, np.zeros(k, dtype=np.int64))
         self._requested_backend = backend
         self._backend = self._select_backend(backend)
         if self._backend == "c":
@@ -285,7 +442,7 @@ class BatchTracker:
         """
         cfg = self.config
         st = self._struct = _native.TrackerStruct()
-        st.n_fields, st.n_robots = self.n_fields, self.n_robots
+        st.n_fields, st.n_robots, st.n_cameras = self.n_fields, self.n_robots, self.n_cameras
         st.robot_r[:] = self._r2.ravel().tolist()
         st.robot_q[:] = self._q2.ravel().tolist()
         st.robot_init_rate_var[:] = self._init_yaw[10:12].ravel().tolist()
@@ -303,6 +460,8 @@ class BatchTracker:
         st.ball_max_speed = float(cfg.ball_max_speed_m_s)
         st.ball_max_ext = float(cfg.ball_max_extrapolation_s)
         st.tiny = _TINY
+        st.max_pos = float(cfg.max_abs_position_m)
+        st.max_jump = float(cfg.max_clock_jump_s)
         for name in TRACKER_POINTERS:
             arr = getattr(self, name if name in _COUNTERS else "_" + name)
             if not (arr.flags.c_contiguous and arr.flags.writeable):
@@ -321,6 +480,33 @@ class BatchTracker:
         addr = ctypes.addressof(st)
         self._c_update = functools.partial(self._lib.tb_update, addr, self._frame.ctypes.data)
         self._c_world = functools.partial(self._lib.tb_world, addr, self._query.ctypes.data)
+
+    @staticmethod
+    def _c_frame(pack: Callable, arrays: tuple, m: int, fields: int) -> None:
+        """Pack a ``tb_frame`` (:data:`host._native.FRAME_FIELDS`) of ``arrays`` (t,
+        camera or None, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen)."""
+        t, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen = arrays
+        addr = _native.data_address
+        pack(
+            m,
+            fields,
+            addr(t),
+            *t.strides,
+            0 if camera is None else addr(camera),
+            0 if camera is None else camera.strides[0],
+            addr(present),
+            *present.strides,
+            addr(ball_xy),
+            *ball_xy.strides,
+            addr(ball_seen),
+            *ball_seen.strides,
+            addr(robot_xy),
+            *robot_xy.strides,
+            addr(robot_yaw),
+            *robot_yaw.strides,
+            addr(robot_seen),
+            *robot_seen.strides,
+        )
 
     # The C bindings: ctypes objects holding addresses, rebuilt rather than copied.
     _C_ATTRS = frozenset(
@@ -387,14 +573,20 @@ class BatchTracker:
     def reset(self, fields: np.ndarray | None = None) -> None:
         """Forget the tracks of ``fields`` (all when None) and zero their counters."""
         idx, _ = self._index(fields)
+        self._forget(idx)
+        self._jump_t[idx] = np.nan
+        for name in _COUNTERS:
+            getattr(self, name)[idx] = 0
+
+    def _forget(self, idx: slice | np.ndarray) -> None:
+        """Forget the tracks and clocks of the fields ``idx`` (the counters stay)."""
         self._robot[:, idx] = 0.0
         self._robot_t[idx] = 0.0
         self._robot_seen[idx] = False
         for name in _BALL_FLOATS + _PENDING_FLOATS + _BALL_FLAGS:
             getattr(self, name)[idx] = 0
         self._camera_t[idx] = np.nan
-        for name in _COUNTERS:
-            getattr(self, name)[idx] = 0
+        self._t_last[idx] = np.nan
 
     # ------------------------------------------------------------------------------------
     # Updates
@@ -410,15 +602,22 @@ class BatchTracker:
         robot_yaw: np.ndarray,
         robot_seen: np.ndarray,
         fields: np.ndarray | None = None,
+        camera: np.ndarray | None = None,
     ) -> None:
         """Fold one camera frame per selected field into its tracks.
 
         Entries that are not seen (``ball_seen`` or ``robot_seen`` False, or the field not
-        ``present``) are ignored, whatever their values (NaN is fine).
+        ``present``) are ignored, whatever their values (NaN is fine). Every input that is
+        seen is checked where it enters: a capture time that is not finite, a clock jump
+        (``max_clock_jump_s``), a position that is not finite or implausible
+        (``max_abs_position_m``) or an infinite orientation drops that frame or
+        measurement, counted by kind (see the class attributes); none of them changes the
+        state.
 
         Args:
-            t_capture: (m,) capture time of each field's frame in s; a field's frames must
-                come in capture order (a time that does not advance is a stale frame).
+            t_capture: (m,) capture time of each field's frame in s; each camera's frames
+                must come in capture order (a time that does not advance on the camera's
+                last accepted frame is a stale frame).
             present: (m,) whether the field got a frame at all; fields without one are
                 left untouched.
             ball_xy: (m, 2) ball position in m.
@@ -428,9 +627,11 @@ class BatchTracker:
                 orientation (its position is still used).
             robot_seen: (m, n) whether the frame holds each robot.
             fields: the fields meant (see the class docstring); None for all.
+            camera: (m,) int64 camera index of each frame in ``0..n_cameras - 1``; None
+                for camera 0.
 
         Raises:
-            ValueError: a bad ``fields`` or an input of the wrong shape.
+            ValueError: a bad ``fields`` or ``camera``, or an input of the wrong shape.
         """
         idx, m = self._index(fields)
         n = self.n_robots
@@ -442,38 +643,76 @@ class BatchTracker:
         robot_xy = self._array(robot_xy, f64, (m, n, 2), "robot_xy")
         robot_yaw = self._array(robot_yaw, f64, (m, n), "robot_yaw")
         robot_seen = self._array(robot_seen, b8, (m, n), "robot_seen")
+        if camera is not None:
+            camera = self._array(camera, _I64, (m,), "camera")
+            if m and (camera.min() < 0 or camera.max() >= self.n_cameras):
+                raise ValueError(f"camera must lie in 0..{self.n_cameras - 1}")
         if self._backend == "c":
             if m:
-                addr = _native.data_address
-                self._pack_frame(
+                self._c_frame(
+                    self._pack_frame,
+                    (t, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen),
                     m,
-                    0 if fields is None else addr(idx),
-                    addr(t),
-                    *t.strides,
-                    addr(present),
-                    *present.strides,
-                    addr(ball_xy),
-                    *ball_xy.strides,
-                    addr(ball_seen),
-                    *ball_seen.strides,
-                    addr(robot_xy),
-                    *robot_xy.strides,
-                    addr(robot_yaw),
-                    *robot_yaw.strides,
-                    addr(robot_seen),
-                    *robot_seen.strides,
+                    0 if fields is None else _native.data_address(idx),
                 )
                 self._c_update()
             return
+        accepted = self._accept(idx, t, present, camera)
+        bound = self.config.max_abs_position_m
+        ball_meas = accepted & ball_seen
+        bad = ball_meas & ~(np.abs(ball_xy) <= bound).all(axis=1)  # NaN is not <=
+        robot_meas = accepted[:, None] & robot_seen
+        bad_pos = robot_meas & ~(np.abs(robot_xy) <= bound).all(axis=2)
+        bad_yaw = robot_meas & np.isinf(robot_yaw)
+        bad_yaw &= ~bad_pos
+        if np.count_nonzero(bad) + np.count_nonzero(bad_pos) + np.count_nonzero(bad_yaw):
+            self.bad_positions[idx] += bad + np.count_nonzero(bad_pos, axis=1)
+            self.bad_orientations[idx] += np.count_nonzero(bad_yaw, axis=1)
+            ball_meas ^= bad
+            dropped = bad_pos | bad_yaw
+            robot_meas ^= dropped
+            ball_xy = np.where(bad[:, None], 0.0, ball_xy)  # no inf or NaN into the sums
+            robot_xy = np.where(dropped[..., None], 0.0, robot_xy)
+            robot_yaw = np.where(dropped, 0.0, robot_yaw)
+        self._update_ball(idx, t, ball_meas, ball_xy)
+        self._update_robots(idx, t, robot_meas, robot_xy, robot_yaw)
 
-        camera_t = self._camera_t[idx]
+    def _accept(
+        self, idx: slice | np.ndarray, t: np.ndarray, present: np.ndarray, camera: np.ndarray | None
+    ) -> np.ndarray:
+        """The frame checks of :meth:`update` (NumPy): the (m,) frames to apply; counts the
+        others by kind and keeps the clocks."""
+        finite = np.isfinite(t)
+        if not finite.all():
+            self.bad_times[idx] += present & ~finite
+            present = present & finite
+            t = np.where(finite, t, 0.0)
+        bound = self.config.max_clock_jump_s
+        t_last = self._t_last[idx]
+        far = present & (np.abs(t - t_last) > bound)  # NaN (no frame yet) is not >
+        if np.count_nonzero(far):
+            jump_t = self._jump_t[idx]
+            confirmed = far & (np.abs(t - jump_t) <= bound)
+            single = far ^ confirmed
+            self.clock_outliers[idx] += single
+            self.clock_jumps[idx] += confirmed
+            self._jump_t[idx] = np.where(single, t, jump_t)
+            back = confirmed & (t < t_last)
+            if np.count_nonzero(back):
+                self._forget(np.arange(self.n_fields)[idx][back])
+                t_last = self._t_last[idx]
+            present = present ^ single
+        rows = np.arange(self.n_fields)[idx]
+        column = 0 if camera is None else camera
+        camera_t = self._camera_t[rows, column]
         stale = present & (t <= camera_t)
         accepted = present ^ stale
         self.stale_frames[idx] += stale
         self.frames[idx] += accepted
-        self._camera_t[idx] = np.where(accepted, t, camera_t)
-        self._update_ball(idx, t, accepted & ball_seen, ball_xy)
-        self._update_robots(idx, t, accepted[:, None] & robot_seen, robot_xy, robot_yaw)
+        self._camera_t[rows, column] = np.where(accepted, t, camera_t)
+        self._t_last[idx] = np.where(accepted, np.fmax(t_last, t), t_last)
+        self._jump_t[idx] = np.where(accepted, np.nan, self._jump_t[idx])
+        return accepted
 
     def _update_robots(
         self,
@@ -499,6 +738,11 @@ class BatchTracker:
         dt = tt - t_state
         new = dt > cfg.robot_timeout_s  # the state time is the last measurement's
         new |= ~seen
+        if self.n_cameras > 1:  # with one camera no measurement is older than its track
+            stale = meas & ~new & (dt < 0.0)
+            if np.count_nonzero(stale):
+                self.stale_measurements[idx] += np.count_nonzero(stale, axis=1)
+                meas = meas ^ stale
         rate = state[_V]
         mean = rate * dt
         mean += state[_M]
@@ -587,6 +831,12 @@ class BatchTracker:
         new |= ~seen
         new &= meas
         old = meas ^ new
+        if self.n_cameras > 1:  # with one camera no measurement is older than its track
+            stale = old & (dt < 0.0)
+            if np.count_nonzero(stale):
+                self.stale_measurements[idx] += stale
+                meas = meas ^ stale
+                old = old ^ stale
         # Predict (the scalar tracker's sums in its order) and gate.
         px, py, pvx, pvy = _ball_predict(x, y, vx, vy, dt, cfg.ball_friction_m_s2, forward=True)
         dt2 = dt * dt
@@ -672,6 +922,80 @@ class BatchTracker:
         else:
             for name, value in zip(names, values, strict=True):
                 getattr(self, name)[idx] = value
+
+    def bound_calls(
+        self, frame: tuple, query: tuple
+    ) -> tuple[Callable[[], None], Callable[[], None]]:
+        """:meth:`update` and :meth:`world_arrays` of all fields on arrays fixed once, for a
+        caller that refills the same arrays every frame (the C backend packs their
+        addresses here, once).
+
+        Args:
+            frame: ``(t_capture, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw,
+                robot_seen)`` as :meth:`update` takes them for all ``K`` fields, of exactly
+                its dtypes (float64, int64 or None for camera, bool) and shapes.
+            query: ``(t_now, ball, ball_visible, robots, robot_visible)``: (K,) float64
+                and the C-contiguous outputs (K, 6) float64, (K,) bool, (K, n, 6) float64,
+                (K, n) bool.
+
+        Returns:
+            ``(update, world)``: calls without arguments; the first folds the frame the
+            arrays hold at call time into the tracks, the second writes the world at
+            ``t_now`` into the outputs. Bind again after copying or unpickling the tracker.
+
+        Raises:
+            ValueError: an array of another dtype, shape or layout.
+        """
+        k, n = self.n_fields, self.n_robots
+        f64, b8 = _F64, _BOOL
+        kinds = (f64, _I64, b8, f64, b8, f64, f64, b8, f64, f64, b8, f64, b8)
+        shapes = ((k,), (k,), (k,), (k, 2), (k,), (k, n, 2), (k, n), (k, n))
+        shapes += ((k,), (k, 6), (k,), (k, n, 6), (k, n))
+        for i, (a, kind, shape) in enumerate(zip((*frame, *query), kinds, shapes, strict=True)):
+            if i == 1 and a is None:
+                continue
+            if not (
+                isinstance(a, np.ndarray)
+                and a.dtype == kind
+                and a.shape == shape
+                and a.flags.c_contiguous
+            ):
+                raise ValueError(f"bound array {i} must be C-contiguous {kind} of shape {shape}")
+        t, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen = frame
+        t_now, ball, ball_visible, robots, robot_visible = query
+        if self._backend != "c":
+
+            def update() -> None:
+                self.update(t, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen, None, camera)
+
+            def world() -> None:
+                w = self.world_arrays(t_now)
+                ball[:] = w.ball
+                ball_visible[:] = w.ball_visible
+                robots[:] = w.robots
+                robot_visible[:] = w.robot_visible
+
+            return update, world
+        blocks = []
+        for fields in (FRAME_FIELDS, QUERY_FIELDS):
+            block = np.zeros(len(fields), dtype=np.int64)
+            blocks.append(block)
+        pack = struct.Struct(f"={len(FRAME_FIELDS)}q").pack_into
+        self._c_frame(functools.partial(pack, memoryview(blocks[0]).cast("B"), 0), frame, k, 0)
+        addr = _native.data_address
+        struct.Struct(f"={len(QUERY_FIELDS)}q").pack_into(
+            memoryview(blocks[1]).cast("B"),
+            0,
+            *(k, 0, addr(t_now), t_now.strides[0], addr(ball), addr(ball_visible)),
+            *(addr(robots), addr(robot_visible)),
+        )
+        st = ctypes.addressof(self._struct)
+        calls = []
+        for fn, block in zip((self._lib.tb_update, self._lib.tb_world), blocks, strict=True):
+            call = functools.partial(fn, st, block.ctypes.data)
+            call.keep = (self._struct, block, frame, query)  # type: ignore[attr-defined]
+            calls.append(call)
+        return calls[0], calls[1]
 
     # ------------------------------------------------------------------------------------
     # Queries

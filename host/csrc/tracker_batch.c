@@ -96,6 +96,10 @@ static void update_ball(const tb_tracker *s, int64_t k, double t, double zx, dou
     } else {
         const double q = s->ball_q;
         double dt = t - s->bt[k];
+        if (dt < 0.0) { /* older than the track (another camera lags) */
+            s->stale_measurements[k] += 1;
+            return;
+        }
         double p[4];
         ball_predict(s->bx[k], s->by[k], s->bvx[k], s->bvy[k], dt, s->ball_decel, s->tiny, 1,
                      p);
@@ -168,6 +172,10 @@ static void update_robot(const tb_tracker *s, int64_t k, int64_t j, double t, do
     double *st = s->robot + o; /* row i at st[i * kn] */
     double dt = t - s->robot_t[o];
     int is_new = dt > s->robot_timeout || !s->robot_seen[o];
+    if (!is_new && dt < 0.0) { /* older than the track (another camera lags) */
+        s->stale_measurements[k] += 1;
+        return;
+    }
     int no_yaw = isnan(zw);
     double tx = st[0], ty = st[kn], tw = st[2 * kn];
     double vx = st[3 * kn], vy = st[4 * kn], vw = st[5 * kn];
@@ -226,28 +234,86 @@ static void update_robot(const tb_tracker *s, int64_t k, int64_t j, double t, do
     s->robot_seen[o] = 1;
 }
 
+/* reset of tracker_batch.py for field k, counters kept (a confirmed backward clock jump). */
+static void forget(const tb_tracker *s, int64_t k) {
+    const int64_t n = s->n_robots, kn = s->n_fields * n;
+    for (int64_t j = 0; j < n; ++j) {
+        for (int r = 0; r < 12; ++r) s->robot[r * kn + k * n + j] = 0.0;
+        s->robot_t[k * n + j] = 0.0;
+        s->robot_seen[k * n + j] = 0;
+    }
+    double *ball[] = {s->bx, s->by, s->bvx, s->bvy, s->ba, s->bb, s->bc,
+                      s->bt, s->btm, s->pend_x, s->pend_y, s->pend_t};
+    for (int r = 0; r < 12; ++r) ball[r][k] = 0.0;
+    s->bseen[k] = 0;
+    s->pend_valid[k] = 0;
+    for (int64_t c = 0; c < s->n_cameras; ++c) s->camera_t[k * s->n_cameras + c] = NAN;
+    s->t_last[k] = NAN;
+}
+
+/* Within the bounds: false for NaN. */
+static int plausible(double x, double y, double bound) {
+    return fabs(x) <= bound && fabs(y) <= bound;
+}
+
+/* The frame checks of update (tracker_batch.py): 1 to apply the frame at t, 0 to drop it
+   (counted by kind). */
+static int accept_frame(const tb_tracker *s, int64_t k, int64_t cam, double t) {
+    if (!isfinite(t)) {
+        s->bad_times[k] += 1;
+        return 0;
+    }
+    const double tl = s->t_last[k];
+    if (fabs(t - tl) > s->max_jump) { /* NaN (no frame yet) compares false */
+        if (!(fabs(t - s->jump_t[k]) <= s->max_jump)) {
+            s->clock_outliers[k] += 1; /* a single jump: held back, not applied */
+            s->jump_t[k] = t;
+            return 0;
+        }
+        s->clock_jumps[k] += 1; /* two consistent frames: the clock did jump */
+        if (t < tl) forget(s, k);
+    }
+    double *ct = s->camera_t + k * s->n_cameras + cam;
+    if (t <= *ct) { /* NaN (no frame yet) compares false */
+        s->stale_frames[k] += 1;
+        return 0;
+    }
+    s->frames[k] += 1;
+    *ct = t;
+    if (!(t <= s->t_last[k])) s->t_last[k] = t;
+    s->jump_t[k] = NAN;
+    return 1;
+}
+
 void tb_update(const tb_tracker *s, const tb_frame *f) {
     const int64_t *fields = (const int64_t *)(intptr_t)f->fields;
     const int64_t n = s->n_robots;
+    const double bound = s->max_pos;
     for (int64_t i = 0; i < f->m; ++i) {
         if (!rb(f->present, i * f->present_s)) continue;
         const int64_t k = fields ? fields[i] : i;
         const double t = rd(f->t, i * f->t_s);
-        if (t <= s->camera_t[k]) { /* NaN (no frame yet) compares false */
-            s->stale_frames[k] += 1;
-            continue;
-        }
-        s->frames[k] += 1;
-        s->camera_t[k] = t;
+        const int64_t cam = f->camera ? *(const int64_t *)(intptr_t)(f->camera + i * f->camera_s) : 0;
+        if (!accept_frame(s, k, cam, t)) continue;
         if (rb(f->ball_seen, i * f->ball_seen_s)) {
             int64_t b = i * f->ball_xy_s0;
-            update_ball(s, k, t, rd(f->ball_xy, b), rd(f->ball_xy, b + f->ball_xy_s1));
+            double zx = rd(f->ball_xy, b), zy = rd(f->ball_xy, b + f->ball_xy_s1);
+            if (plausible(zx, zy, bound))
+                update_ball(s, k, t, zx, zy);
+            else
+                s->bad_positions[k] += 1;
         }
         for (int64_t j = 0; j < n; ++j) {
             if (!rb(f->robot_seen, i * f->robot_seen_s0 + j * f->robot_seen_s1)) continue;
             int64_t b = i * f->robot_xy_s0 + j * f->robot_xy_s1;
-            update_robot(s, k, j, t, rd(f->robot_xy, b), rd(f->robot_xy, b + f->robot_xy_s2),
-                         rd(f->robot_yaw, i * f->robot_yaw_s0 + j * f->robot_yaw_s1));
+            double zx = rd(f->robot_xy, b), zy = rd(f->robot_xy, b + f->robot_xy_s2);
+            double zw = rd(f->robot_yaw, i * f->robot_yaw_s0 + j * f->robot_yaw_s1);
+            if (!plausible(zx, zy, bound))
+                s->bad_positions[k] += 1;
+            else if (isinf(zw))
+                s->bad_orientations[k] += 1;
+            else
+                update_robot(s, k, j, t, zx, zy, zw);
         }
     }
 }

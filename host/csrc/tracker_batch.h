@@ -13,6 +13,7 @@
 typedef struct {
     int64_t n_fields; /* K */
     int64_t n_robots; /* n */
+    int64_t n_cameras; /* camera clocks per field */
     /* Robots: index 0 position (x and y alike), 1 yaw. */
     double robot_r[2];             /* measurement variance */
     double robot_q[2];             /* white-noise acceleration spectral density */
@@ -32,6 +33,9 @@ typedef struct {
     double ball_max_speed;
     double ball_max_ext;
     double tiny; /* the smallest positive (subnormal) double */
+    /* Entry checks. */
+    double max_pos;  /* |x|, |y| above this is implausible */
+    double max_jump; /* a capture time this far from the field's latest is a clock jump */
     /* State: robots (12, K, n) rows x y yaw vx vy omega A A_yaw B B_yaw C C_yaw,
        their state time (K, n) and seen flag (K, n). */
     double *robot;
@@ -41,8 +45,12 @@ typedef struct {
     double *bx, *by, *bvx, *bvy, *ba, *bb, *bc, *bt, *btm;
     double *pend_x, *pend_y, *pend_t;
     uint8_t *bseen, *pend_valid;
-    double *camera_t;
+    double *camera_t;      /* (K, n_cameras) latest accepted capture time, NaN: none */
+    double *t_last;        /* (K,) latest accepted capture time of any camera */
+    double *jump_t;        /* (K,) capture time of a pending clock jump, NaN: none */
     int64_t *frames, *stale_frames, *robot_resets, *ball_outliers, *ball_resets;
+    int64_t *stale_measurements, *bad_times, *bad_positions, *bad_orientations;
+    int64_t *clock_outliers, *clock_jumps;
 } tb_tracker;
 
 /* One update call: m selected fields (fields: the address of m int64 field indices, or
@@ -50,6 +58,7 @@ typedef struct {
 typedef struct {
     int64_t m, fields;
     int64_t t, t_s;
+    int64_t camera, camera_s; /* int64 camera index per field; address 0: camera 0 */
     int64_t present, present_s;
     int64_t ball_xy, ball_xy_s0, ball_xy_s1;
     int64_t ball_seen, ball_seen_s;
