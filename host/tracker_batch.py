@@ -657,6 +657,24 @@ class BatchTracker:
                 )
                 self._c_update()
             return
+        with np.errstate(all="ignore"):  # entries not measured may hold anything
+            self._update_numpy(
+                idx, t, present, camera, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen
+            )
+
+    def _update_numpy(
+        self,
+        idx: slice | np.ndarray,
+        t: np.ndarray,
+        present: np.ndarray,
+        camera: np.ndarray | None,
+        ball_xy: np.ndarray,
+        ball_seen: np.ndarray,
+        robot_xy: np.ndarray,
+        robot_yaw: np.ndarray,
+        robot_seen: np.ndarray,
+    ) -> None:
+        """The NumPy reference of :meth:`update` on checked inputs."""
         accepted = self._accept(idx, t, present, camera)
         bound = self.config.max_abs_position_m
         ball_meas = accepted & ball_seen
@@ -966,7 +984,9 @@ class BatchTracker:
         if self._backend != "c":
 
             def update() -> None:
-                self.update(t, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen, None, camera)
+                self.update(
+                    t, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen, None, camera
+                )
 
             def world() -> None:
                 w = self.world_arrays(t_now)
