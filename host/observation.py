@@ -34,10 +34,11 @@ Absent or invisible robots are zeros with visible = 0. Teammates and opponents a
 by their index in the world (never re-sorted by distance), so ``teammate_0`` is always the
 same robot.
 
-:func:`build_observations_batch` builds the same observations for ``K`` fields of one layout
-at once (a batched core's fields), equal to :func:`build_observations` field by field; it
-runs in C (``csrc/observation_batch.c``, loaded by :mod:`host._native`) where that
-compiles and in NumPy otherwise (``backend=``, :func:`batch_backend`).
+:func:`build_observations_batch` builds them for ``K`` fields of one layout at once (a
+batched core's fields); :func:`build_observations` is its one-field call (``K = 1``). It
+runs in C (``csrc/observation_batch.c``, loaded by :mod:`host._native`) where that compiles
+and in NumPy, the reference, otherwise (``backend=``, :func:`batch_backend`); the two agree
+bit for bit.
 
 Mirroring the field across its long axis (y -> -y, yaw -> -yaw) flips the sign of exactly
 the entries :attr:`ObservationSpec.lateral` marks; a test checks this.
@@ -52,11 +53,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from classical.field import FieldConfig
 from firmware_model._native import BACKENDS as BACKENDS  # the backends of build_observations_batch
 from firmware_model._native import ProcessKernel, data_address
 from host import _native
 from host.action import ACTION_LATERAL, ACTION_SIZE
 from host.world import BALL_COLUMNS, BLUE, ROBOT_COLUMNS, BatchWorldArrays, WorldArrays
+
+_FIELD = FieldConfig()
 
 POS_SCALE_M = 4.5
 VEL_SCALE_M_S = 4.0
@@ -82,15 +86,17 @@ class ObservationSpec:
         n_team: number of teammate slots.
         n_opp: number of opponent slots.
         prior: whether the prior's command block is present.
-        half_length_m: half the field length (normalises x; locates the goals).
-        half_width_m: half the field width (normalises y).
+        half_length_m: half the field length (normalises x; locates the goals); the
+            default is :class:`classical.field.FieldConfig`'s, which an env passes on from
+            its own field.
+        half_width_m: half the field width (normalises y); the same.
     """
 
     n_team: int
     n_opp: int
     prior: bool = False
-    half_length_m: float = 4.5
-    half_width_m: float = 3.0
+    half_length_m: float = _FIELD.half_length_m
+    half_width_m: float = _FIELD.half_width_m
 
     @property
     def blocks(self) -> list[tuple[str, int]]:
@@ -125,120 +131,12 @@ class ObservationSpec:
         return np.concatenate(parts)
 
 
-def _rotate(dx: np.ndarray, dy: np.ndarray, c: np.ndarray, s: np.ndarray):
-    """Rotate field-frame vectors into frames with heading (c, s) = (cos, sin) of yaw."""
-    return c * dx + s * dy, -s * dx + c * dy
-
-
 _N_FIXED = 21  # self 7, ball 7, target 3, opponent goal 2, own goal 2
 _REL_SCALE = np.array((POS_SCALE_M, VEL_SCALE_M_S))  # of (position, velocity) pairs
-_SLOT_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-_SLOT_CACHE_MAX = 256
-
-
-def _slot_index(codes: list, agents: list[int], n_team: int, n_opp: int):
-    """For each agent, the world rows of its teammate and opponent slots, ``n`` (the index
-    of a zero row) for an empty opponent slot; ``(rows (k, 1), index (k, n_team + n_opp))``.
-
-    Raises the error :func:`build_observations` documents when an agent's team does not
-    have ``n_team + 1`` robots. Cached per (team column, agents, slot counts).
-    """
-    key = (tuple(codes), tuple(agents), n_team, n_opp)
-    hit = _SLOT_CACHE.get(key)
-    if hit is not None:
-        return hit
-    n = len(codes)
-    index = []
-    for row in agents:
-        mates = [j for j in range(n) if codes[j] == codes[row] and j != row]
-        opps = [j for j in range(n) if codes[j] != codes[row]][:n_opp]
-        if len(mates) != n_team:
-            raise ValueError(
-                f"observation spec has {n_team} teammate slots but robot row {row} "
-                f"has {len(mates)} teammates"
-            )
-        index.append(mates + opps + [n] * (n_opp - len(opps)))
-    out = (
-        np.arange(len(agents), dtype=np.int64)[:, None],
-        np.array(index, dtype=np.int64).reshape(len(agents), n_team + n_opp),
-    )
-    if len(_SLOT_CACHE) >= _SLOT_CACHE_MAX:
-        _SLOT_CACHE.clear()
-    _SLOT_CACHE[key] = out
-    return out
-
-
-def _fixed_blocks(
-    world: WorldArrays,
-    agents: list[int],
-    codes: list[int],
-    spec: ObservationSpec,
-    targets: list | None,
-) -> list[float]:
-    """The self, ball, target and goal blocks of every agent, row after row, with the math
-    module: the arithmetic of the array formulation, value by value (``np.cos`` /
-    ``np.sin`` are libm's ``cos`` / ``sin``; the two distances take ``np.hypot``)."""
-    robots = world.robots.tolist()
-    b0, b1, b2, b3, b4 = world.ball.tolist()[:5]
-    visible = float(world.ball_visible)
-    hl = spec.half_length_m
-    hw = spec.half_width_m
-    cos, sin = math.cos, math.sin
-    flat: list[float] = []
-    hx: list[float] = []
-    hy: list[float] = []
-    for a, row in enumerate(agents):
-        x, y, yaw, vx, vy, omega = robots[row]
-        sign = 1.0 if codes[row] == BLUE else -1.0
-        c = cos(yaw)
-        s = sin(yaw)
-        dx = b0 - x
-        dy = b1 - y
-        bdx = c * dx + s * dy
-        bdy = -s * dx + c * dy
-        if targets is None:
-            dx = sign * hl - x
-            dy = 0.0 - y
-        else:
-            dx = targets[a][0] - x
-            dy = targets[a][1] - y
-        tdx = c * dx + s * dy
-        tdy = -s * dx + c * dy
-        dx = sign * hl - x
-        dy = -y
-        ox = c * dx + s * dy
-        oy = -s * dx + c * dy
-        dx = -sign * hl - x
-        wx = c * dx + s * dy
-        wy = -s * dx + c * dy
-        flat += (
-            sign * x / hl,
-            sign * y / hw,
-            sign * c,
-            sign * s,
-            (c * vx + s * vy) / VEL_SCALE_M_S,
-            (-s * vx + c * vy) / VEL_SCALE_M_S,
-            omega / OMEGA_SCALE_RAD_S,
-            bdx / POS_SCALE_M,
-            bdy / POS_SCALE_M,
-            0.0,  # distance to the ball, below
-            (c * b3 + s * b4) / VEL_SCALE_M_S,
-            (-s * b3 + c * b4) / VEL_SCALE_M_S,
-            b2 / HEIGHT_SCALE_M,
-            visible,
-            tdx / POS_SCALE_M,
-            tdy / POS_SCALE_M,
-            0.0,  # distance to the target, below
-            ox / POS_SCALE_M,
-            oy / POS_SCALE_M,
-            wx / POS_SCALE_M,
-            wy / POS_SCALE_M,
-        )
-        hx += (bdx, tdx)
-        hy += (bdy, tdy)
-    for i, h in enumerate(np.hypot(hx, hy).tolist()):
-        flat[(i >> 1) * _N_FIXED + (16 if i & 1 else 9)] = h / POS_SCALE_M
-    return flat
+_TRUE = np.ones(1, dtype=bool)
+_FALSE = np.zeros(1, dtype=bool)
+_TRUE.setflags(write=False)
+_FALSE.setflags(write=False)
 
 
 def build_observations(
@@ -248,7 +146,8 @@ def build_observations(
     targets: np.ndarray | None = None,
     priors: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Observations of several robots of one world at once.
+    """Observations of several robots of one world at once: :func:`build_observations_batch`
+    of one field.
 
     Args:
         world: the tracker's world (arrays form); robots blue first.
@@ -260,74 +159,24 @@ def build_observations(
 
     Returns:
         (k, spec.size) float32.
+
+    Raises:
+        IndexError: an agent row out of range.
+        ValueError: team sizes that do not fit the spec, a prior block without priors or
+            priors without one.
     """
-    agents = np.asarray(agents, dtype=np.int64)
-    k = agents.shape[0]
-    robots = world.robots
-    team = world.robot_team
-    rows = agents.tolist()
-    n = robots.shape[0]
-    for row in rows:
-        if not -n <= row < n:
-            robots[agents]  # raises NumPy's IndexError for the row out of range
-    codes = team.tolist()
-    if targets is not None:
-        targets = np.asarray(targets, dtype=np.float64).reshape(k, 2).tolist()
-    fixed = _fixed_blocks(world, rows, codes, spec, targets)
-    out = None  # the (k, size) float64 vector when there is more than the fixed blocks
-    col = _N_FIXED
-    n_other = spec.n_team + spec.n_opp
-    if n_other:
-        first, index = _slot_index(codes, rows, spec.n_team, spec.n_opp)
-        out = np.empty((k, spec.size), dtype=np.float64)
-        out[:, :_N_FIXED] = np.array(fixed).reshape(k, _N_FIXED)
-        # relative blocks of every robot of the world (and a zero row), then each agent's
-        # slots gathered from them
-        me = robots[agents]
-        yaw = me[:, 2]
-        cc = np.cos(yaw)[:, None, None]
-        ss = np.sin(yaw)[:, None, None]
-        d = robots[None, :, _REL_COLUMNS] - me[:, None, _REL_COLUMNS]  # dx, dvx, dy, dvy
-        p, q = d[..., :2], d[..., 2:]
-        rel = np.empty((k, n + 1, OTHER_SIZE))
-        rel[:, n] = 0.0
-        rel[:, :n, 0:4:2] = (cc * p + ss * q) / _REL_SCALE
-        rel[:, :n, 1:4:2] = (-ss * p + cc * q) / _REL_SCALE
-        dyaw = robots[None, :, 2] - yaw[:, None]
-        rel[:, :n, 4] = np.cos(dyaw)
-        rel[:, :n, 5] = np.sin(dyaw)
-        rel[:, :n, 6] = 1.0
-        rel[:, :n] *= world.robot_visible.astype(np.float64)[None, :, None]  # invisible: 0
-        out[:, col : col + n_other * OTHER_SIZE] = rel[first, index].reshape(
-            k, n_other * OTHER_SIZE
-        )
-        col += n_other * OTHER_SIZE
-    else:
-        for row in rows:
-            if codes.count(codes[row]) != 1:
-                raise ValueError(
-                    f"observation spec has 0 teammate slots but robot row {row} has teammates"
-                )
-    if spec.prior:
-        if priors is None:
-            raise ValueError("this observation spec has a prior block: pass priors")
-        prior_rows = np.asarray(priors, dtype=np.float64).reshape(k, ACTION_SIZE)
-        if out is None:  # fixed blocks and prior, straight to float32
-            flat: list[float] = []
-            for a, values in enumerate(prior_rows.tolist()):
-                flat += fixed[a * _N_FIXED : (a + 1) * _N_FIXED]
-                flat += values
-            col += ACTION_SIZE
-            assert col == spec.size
-            return np.array(flat, dtype=np.float32).reshape(k, col)
-        out[:, col : col + ACTION_SIZE] = prior_rows
-        col += ACTION_SIZE
-    elif priors is not None:
-        raise ValueError("priors given but the observation spec has no prior block")
-    assert col == spec.size
-    if out is None:
-        return np.array(fixed, dtype=np.float32).reshape(k, _N_FIXED)
-    return out.astype(np.float32)
+    return _build(
+        world.robots[None],
+        world.robot_visible[None],
+        world.ball[None],
+        _TRUE if world.ball_visible else _FALSE,
+        world.robot_team,
+        agents,
+        spec,
+        None if targets is None else np.asarray(targets, dtype=np.float64)[None],
+        None if priors is None else np.asarray(priors, dtype=np.float64)[None],
+        "auto",
+    )[0]
 
 
 # ------------------------------------------------------------------ batched (K fields)
@@ -351,46 +200,57 @@ class _BatchIndex:
     sign: np.ndarray  # (k,) +1 blue, -1 yellow
     slots: np.ndarray  # (k, n_other) world rows of the slots; 0 for an empty slot
     empty: np.ndarray | None  # (k, n_other * 7) bool, entries of empty slots; None if none
+    native_slots: np.ndarray  # (k, n_other) int64, -1 for an empty slot (the C layout's)
 
 
 @functools.lru_cache(maxsize=256)
 def _batch_index(codes: tuple, agents: tuple, n_team: int, n_opp: int) -> _BatchIndex:
-    """Checks of :func:`build_observations` on the team layout and its slot rows (the
-    errors it raises are not cached)."""
-    rows, n = list(agents), len(codes)
-    if n_team + n_opp:
-        _, index = _slot_index(list(codes), rows, n_team, n_opp)
-        empty = np.repeat(index == n, OTHER_SIZE, axis=1)
-        slots = np.where(index == n, 0, index)
-    else:
-        for row in rows:
-            if codes.count(codes[row]) != 1:
+    """The slot rows of each agent: its teammates (every robot of its team but itself, by
+    row) and the first ``n_opp`` robots of the other team, by row; an empty opponent slot
+    where that team has fewer. Raises (and caches nothing) where the team sizes do not fit
+    the spec."""
+    n = len(codes)
+    agents = tuple(row % n for row in agents)  # in range: checked by the caller
+    index = []
+    for row in agents:
+        mates = [j for j in range(n) if codes[j] == codes[row] and j != row]
+        opps = [j for j in range(n) if codes[j] != codes[row]][:n_opp]
+        if len(mates) != n_team:
+            if n_team + n_opp == 0:
                 raise ValueError(
                     f"observation spec has 0 teammate slots but robot row {row} has teammates"
                 )
-        slots = np.zeros((len(rows), 0), dtype=np.int64)
-        empty = np.zeros((len(rows), 0), dtype=bool)
-    sign = np.array([1.0 if codes[row] == BLUE else -1.0 for row in rows])
-    for a in (slots, empty, sign):
+            raise ValueError(
+                f"observation spec has {n_team} teammate slots but robot row {row} "
+                f"has {len(mates)} teammates"
+            )
+        index.append(mates + opps + [-1] * (n_opp - len(opps)))
+    native = np.array(index, dtype=np.int64).reshape(len(agents), n_team + n_opp)
+    empty = np.repeat(native < 0, OTHER_SIZE, axis=1)
+    slots = np.where(native < 0, 0, native)
+    sign = np.array([1.0 if codes[row] == BLUE else -1.0 for row in agents])
+    rows = np.array(agents, dtype=np.int64)
+    for a in (slots, empty, sign, native, rows):
         a.setflags(write=False)
-    return _BatchIndex(np.array(rows, dtype=np.int64), sign, slots, empty if empty.any() else None)
+    return _BatchIndex(rows, sign, slots, empty if empty.any() else None, native)
 
 
 def _fixed_batch(
-    world: BatchWorldArrays,
+    ball: np.ndarray,
+    ball_visible: np.ndarray,
     me: np.ndarray,
     sign: np.ndarray,
     spec: ObservationSpec,
     targets: np.ndarray | None,
     out: np.ndarray,
 ) -> None:
-    """The fixed blocks of :func:`_fixed_blocks` for every field and agent into ``out[...,
-    :21]``, with the same float64 operations in the same order, entry by entry."""
+    """The self, ball, target and goal blocks of every field and agent into ``out[...,
+    :21]`` (the C kernel's float64 operations in the same order, entry by entry)."""
     hl = spec.half_length_m
     x, y, yaw = me[..., 0], me[..., 1], me[..., 2]
     c = np.cos(yaw)
     s = np.sin(yaw)
-    ball = world.ball[:, None, :]  # (K, 1, 6)
+    ball = ball[:, None, :]  # (K, 1, 6)
     goal = sign * hl  # (k,)
     dx = np.empty((*x.shape, 6))
     dy = np.empty((*x.shape, 6))
@@ -423,7 +283,7 @@ def _fixed_batch(
     out[..., 6] = me[..., 5] / OMEGA_SCALE_RAD_S
     out[..., _DIST] = np.hypot(rx[..., _DIST_OF], ry[..., _DIST_OF]) / POS_SCALE_M
     out[..., 12] = ball[..., 2] / HEIGHT_SCALE_M
-    out[..., 13] = world.ball_visible[:, None]
+    out[..., 13] = ball_visible[:, None]
 
 
 # (robot columns, ball columns, fixed blocks, slot block, prior block) as the C header has them
@@ -462,7 +322,7 @@ class _NativePlan:
 
     layout: _native.Layout
     address: int  # of layout
-    arrays: tuple[np.ndarray, ...]  # agents, sign, slots: kept alive for the layout
+    index: _BatchIndex  # kept alive for the layout (it points into its arrays)
     spec: ObservationSpec  # kept alive: the cache is keyed by its id
     k: int
     size: int
@@ -472,28 +332,13 @@ _PLANS: dict[tuple, _NativePlan] = {}
 _PLANS_MAX = 256
 
 
-def _native_plan(codes: tuple, agents: tuple, spec: ObservationSpec, n: int) -> _NativePlan:
-    """The C layout of :func:`build_observations_batch` for these inputs. Raises (and caches
-    nothing) where :func:`_batch_numpy` raises (its own error is then the one reported), and
-    where the team column does not match the robots' rows."""
-    for row in agents:
-        if not -n <= row < n:
-            raise IndexError(f"agent row {row} out of range for {n} robots")
-    index = _batch_index(codes, agents, spec.n_team, spec.n_opp)
-    if len(codes) != n:
-        raise ValueError(f"{len(codes)} team codes for {n} robot rows")
-    k = len(agents)
-    n_other = spec.n_team + spec.n_opp
-    rows = np.ascontiguousarray(np.where(index.agents < 0, index.agents + n, index.agents))
-    slots = index.slots
-    if index.empty is not None:
-        slots = np.where(index.empty[:, ::OTHER_SIZE], -1, slots)
-    slots = np.ascontiguousarray(slots, dtype=np.int64).reshape(k, n_other)
-    sign = np.ascontiguousarray(index.sign, dtype=np.float64)
+def _native_plan(index: _BatchIndex, spec: ObservationSpec, n: int, key: tuple) -> _NativePlan:
+    """The C layout of :func:`build_observations_batch` for these inputs, cached by ``key``."""
+    k = index.agents.shape[0]
     layout = _native.Layout(
         k=k,
         n=n,
-        n_other=n_other,
+        n_other=spec.n_team + spec.n_opp,
         size=spec.size,
         prior=int(spec.prior),
         half_length=spec.half_length_m,
@@ -502,50 +347,104 @@ def _native_plan(codes: tuple, agents: tuple, spec: ObservationSpec, n: int) -> 
         vel_scale=VEL_SCALE_M_S,
         omega_scale=OMEGA_SCALE_RAD_S,
         height_scale=HEIGHT_SCALE_M,
-        agents=rows.ctypes.data,
-        sign=sign.ctypes.data,
-        slots=slots.ctypes.data,
+        agents=index.agents.ctypes.data,
+        sign=index.sign.ctypes.data,
+        slots=index.native_slots.ctypes.data,
     )
-    plan = _NativePlan(layout, ctypes.addressof(layout), (rows, sign, slots), spec, k, spec.size)
+    plan = _NativePlan(layout, ctypes.addressof(layout), index, spec, k, spec.size)
     if len(_PLANS) >= _PLANS_MAX:
         _PLANS.clear()
     # keyed by the spec's identity (hashing a dataclass costs more than the C call); the plan
     # holds the spec, so that id is not reused while the entry lives
-    _PLANS[(codes, agents, id(spec), n)] = plan
+    _PLANS[key] = plan
     return plan
 
 
-def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | None:
-    """:func:`build_observations_batch` through the C kernel; None where the inputs are not
-    of the documented kinds or raise (the NumPy reference then answers, or raises)."""
-    robots = world.robots
-    robot_visible = world.robot_visible
-    ball = world.ball
-    ball_visible = world.ball_visible
-    shape = robots.shape
-    if (
-        len(shape) != 3
-        or shape[2] != _ROBOT_COLUMNS
-        or robot_visible.shape != shape[:2]
-        or ball.shape != (shape[0], _BALL_COLUMNS)
-        or ball_visible.shape != shape[:1]
-        or robot_visible.dtype != _BOOL
-        or ball_visible.dtype != _BOOL
-    ):
-        return None
-    n_fields, n = shape[0], shape[1]
+def build_observations_batch(
+    world: BatchWorldArrays,
+    agents: np.ndarray,
+    spec: ObservationSpec,
+    targets: np.ndarray | None = None,
+    priors: np.ndarray | None = None,
+    backend: str = "auto",
+) -> np.ndarray:
+    """Observations of the same agents in each of ``K`` fields at once.
+
+    ``out[f]`` is :func:`build_observations` of field ``f``. The index arrays of the
+    teammate and opponent slots (and the C layout) are cached per (team column, agents,
+    spec).
+
+    Two backends run the same float64 operations entry by entry, cast to float32 once:
+    ``"c"`` (``csrc/observation_batch.c`` through ctypes; about 2 µs of call overhead on
+    top of the arithmetic) and ``"numpy"`` (the reference); ``"auto"`` takes C when it
+    compiles and otherwise NumPy, with one :class:`RuntimeWarning` per process. The C
+    backend calls libm's ``cos``, ``sin`` and ``hypot``, which are what NumPy's float64
+    ``np.cos``, ``np.sin`` and ``np.hypot`` call (measured equal over millions of inputs),
+    so the backends agree bit for bit, with no ulp tolerance; the tests check it over many
+    random worlds. Inputs that are not of the documented kinds (visibility not boolean)
+    go to the NumPy reference whatever the backend.
+
+    Args:
+        world: the fields' worlds (arrays form); robots blue first, the same in every field.
+        agents: (k,) row indices into ``world.robots[f]`` of the observing robots.
+        spec: the layout, as for :func:`build_observations`.
+        targets: (K, k, 2) field-frame target points (defaults to the attacked goal's centre).
+        priors: (K, k, 6) prior commands as normalised actions; required iff ``spec.prior``.
+        backend: ``"auto"``, ``"c"`` or ``"numpy"``.
+
+    Returns:
+        (K, k, spec.size) float32.
+
+    Raises:
+        IndexError: an agent row out of range.
+        ValueError: as :func:`build_observations` (team sizes, prior block); a team column
+            of another length than the robot rows; an unknown backend.
+        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
+    """
+    return _build(
+        world.robots,
+        world.robot_visible,
+        world.ball,
+        world.ball_visible,
+        world.robot_team,
+        agents,
+        spec,
+        targets,
+        priors,
+        backend,
+    )
+
+
+def _build(
+    robots: np.ndarray,
+    robot_visible: np.ndarray,
+    ball: np.ndarray,
+    ball_visible: np.ndarray,
+    team: np.ndarray,
+    agents: np.ndarray,
+    spec: ObservationSpec,
+    targets: np.ndarray | None,
+    priors: np.ndarray | None,
+    backend: str,
+) -> np.ndarray:
+    """:func:`build_observations_batch` on the world's arrays: checks, then the C kernel or
+    the NumPy reference."""
+    kernel = _kernel(backend)
     if type(agents) is not np.ndarray or agents.dtype != _I64:
         agents = np.asarray(agents, dtype=np.int64)
-    if agents.ndim != 1:
-        return None
+    n_fields, n = robots.shape[:2]
     rows = tuple(agents.tolist())
-    codes = tuple(world.robot_team.tolist())
-    plan = _PLANS.get((codes, rows, id(spec), n))
+    codes = tuple(team.tolist())
+    key = (codes, rows, id(spec), n)
+    plan = _PLANS.get(key)
     if plan is None:
-        try:
-            plan = _native_plan(codes, rows, spec, n)
-        except (ValueError, IndexError):
-            return None
+        for row in rows:
+            if not -n <= row < n:
+                raise IndexError(f"agent row {row} out of range for {n} robots")
+        if len(codes) != n:
+            raise ValueError(f"{len(codes)} team codes for {n} robot rows")
+        index = _batch_index(codes, rows, spec.n_team, spec.n_opp)
+        plan = _native_plan(index, spec, n, key)
     k = plan.k
     if spec.prior:
         if priors is None:
@@ -555,10 +454,24 @@ def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | 
         raise ValueError("priors given but the observation spec has no prior block")
     if targets is not None:
         targets = np.ascontiguousarray(targets, dtype=np.float64).reshape(n_fields, k, 2)
+    if kernel is None or robot_visible.dtype != _BOOL or ball_visible.dtype != _BOOL:
+        return _batch_numpy(
+            robots, robot_visible, ball, ball_visible, plan.index, spec, targets, priors
+        )
     robots = np.ascontiguousarray(robots, dtype=np.float64)
     ball = np.ascontiguousarray(ball, dtype=np.float64)
     robot_visible = np.ascontiguousarray(robot_visible)
     ball_visible = np.ascontiguousarray(ball_visible)
+    if (
+        robots.shape[2:] != (_ROBOT_COLUMNS,)
+        or robot_visible.shape != (n_fields, n)
+        or ball.shape != (n_fields, _BALL_COLUMNS)
+        or ball_visible.shape != (n_fields,)
+    ):
+        raise ValueError(
+            f"world arrays of shapes robots {robots.shape}, robot_visible "
+            f"{robot_visible.shape}, ball {ball.shape}, ball_visible {ball_visible.shape}"
+        )
     out = np.empty((n_fields, k, plan.size), dtype=np.float32)
     address = data_address
     kernel(
@@ -575,86 +488,23 @@ def _batch_native(kernel, world, agents, spec, targets, priors) -> np.ndarray | 
     return out
 
 
-def build_observations_batch(
-    world: BatchWorldArrays,
-    agents: np.ndarray,
-    spec: ObservationSpec,
-    targets: np.ndarray | None = None,
-    priors: np.ndarray | None = None,
-    backend: str = "auto",
-) -> np.ndarray:
-    """:func:`build_observations` of the same agents in each of ``K`` fields at once.
-
-    ``out[f]`` equals ``build_observations(world.field(f), agents, spec, targets[f],
-    priors[f])`` bit for bit: the same float64 operations entry by entry, cast to float32
-    once. The index arrays of the teammate and opponent slots (and the C layout) are cached
-    per (team column, agents, spec).
-
-    Two backends run that arithmetic: ``"c"`` (``csrc/observation_batch.c`` through ctypes;
-    about 4 µs of call overhead on top of the arithmetic) and ``"numpy"`` (the reference);
-    ``"auto"`` takes C when it compiles and otherwise NumPy, with one :class:`RuntimeWarning`
-    per process. The C backend calls libm's ``cos``, ``sin`` and ``hypot``, which are what
-    ``math.cos`` / ``math.sin`` and NumPy's float64 ``np.cos``, ``np.sin`` and ``np.hypot``
-    call (measured equal over millions of inputs; the scalar builder already relies on it;
-    ``math.hypot`` is Python's own and is used by neither), so the backends agree bit for
-    bit, with no ulp tolerance; the tests check it over many random worlds. Inputs that are
-    not of the documented kinds (visibility not boolean, a team column of another length
-    than the robots) and calls that raise go to the NumPy reference whatever the backend.
-
-    Args:
-        world: the fields' worlds (arrays form); robots blue first, the same in every field.
-        agents: (k,) row indices into ``world.robots[f]`` of the observing robots.
-        spec: the layout, as for :func:`build_observations`.
-        targets: (K, k, 2) field-frame target points (defaults to the attacked goal's centre).
-        priors: (K, k, 6) prior commands as normalised actions; required iff ``spec.prior``.
-        backend: ``"auto"``, ``"c"`` or ``"numpy"``.
-
-    Returns:
-        (K, k, spec.size) float32.
-
-    Raises:
-        IndexError: an agent row out of range.
-        ValueError: as :func:`build_observations` (team sizes, prior block); an unknown
-            backend.
-        NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
-    """
-    kernel = _kernel(backend)
-    if kernel is not None:
-        out = _batch_native(kernel, world, agents, spec, targets, priors)
-        if out is not None:
-            return out
-    return _batch_numpy(world, agents, spec, targets, priors)
-
-
 def _batch_numpy(
-    world: BatchWorldArrays,
-    agents: np.ndarray,
+    robots: np.ndarray,
+    robot_visible: np.ndarray,
+    ball: np.ndarray,
+    ball_visible: np.ndarray,
+    index: _BatchIndex,
     spec: ObservationSpec,
     targets: np.ndarray | None,
     priors: np.ndarray | None,
 ) -> np.ndarray:
-    """The NumPy reference of :func:`build_observations_batch`."""
-    robots = world.robots
-    n_fields, n = robots.shape[:2]
-    agents = np.asarray(agents, dtype=np.int64)
-    k = agents.shape[0]
-    rows = agents.tolist()
-    for row in rows:
-        if not -n <= row < n:
-            robots[:, agents]  # raises NumPy's IndexError for the row out of range
-    index = _batch_index(tuple(world.robot_team.tolist()), tuple(rows), spec.n_team, spec.n_opp)
-    if spec.prior:
-        if priors is None:
-            raise ValueError("this observation spec has a prior block: pass priors")
-        priors = np.asarray(priors, dtype=np.float64).reshape(n_fields, k, ACTION_SIZE)
-    elif priors is not None:
-        raise ValueError("priors given but the observation spec has no prior block")
-    if targets is not None:
-        targets = np.asarray(targets, dtype=np.float64).reshape(n_fields, k, 2)
+    """The NumPy reference of :func:`build_observations_batch` on checked inputs."""
+    n_fields = robots.shape[0]
+    k = index.agents.shape[0]
     me = robots[:, index.agents]  # (K, k, 6)
     out = np.empty((n_fields, k, spec.size), dtype=np.float32)
     fixed = np.empty((n_fields, k, _N_FIXED))
-    _fixed_batch(world, me, index.sign, spec, targets, fixed)
+    _fixed_batch(ball, np.asarray(ball_visible), me, index.sign, spec, targets, fixed)
     out[..., :_N_FIXED] = fixed
     col = _N_FIXED
     n_other = spec.n_team + spec.n_opp
@@ -672,11 +522,11 @@ def _batch_numpy(
         rel[..., 4] = np.cos(dyaw)
         rel[..., 5] = np.sin(dyaw)
         rel[..., 6] = 1.0
-        rel *= world.robot_visible[:, index.slots, None].astype(np.float64)  # invisible: 0
+        rel *= np.asarray(robot_visible)[:, index.slots, None].astype(np.float64)  # 0: unseen
         width = n_other * OTHER_SIZE
         block = rel.reshape(n_fields, k, width)
         if index.empty is not None:
-            block[:, index.empty] = 0.0  # as the zero row of build_observations
+            block[:, index.empty] = 0.0  # an empty slot
         out[..., col : col + width] = block
         col += width
     if spec.prior:

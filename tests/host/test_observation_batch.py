@@ -1,5 +1,6 @@
-"""Batched observation builder: equal to build_observations field by field, with either
-backend (C and the NumPy reference agree bit for bit)."""
+"""The observation builder over K fields: field f of a K-field call equals the one-field
+call (build_observations) on field f, with either backend (C and the NumPy reference agree
+bit for bit)."""
 
 from __future__ import annotations
 
@@ -110,7 +111,7 @@ LAYOUTS = [
 @pytest.mark.parametrize("layout", LAYOUTS)
 @pytest.mark.parametrize("prior", [False, True])
 @pytest.mark.parametrize("with_targets", [False, True])
-def test_batch_equals_build_observations_field_by_field(layout, prior, with_targets, backend):
+def test_field_f_of_k_equals_the_one_field_call(layout, prior, with_targets, backend):
     n_blue, n_yellow, (n_team, n_opp), agents = layout
     rng = np.random.default_rng(n_blue * 100 + n_yellow * 10 + len(agents))
     spec = ObservationSpec(n_team=n_team, n_opp=n_opp, prior=prior)
@@ -292,8 +293,8 @@ def test_c_takes_strided_read_only_and_converted_inputs():
 
 @needs_c
 def test_c_hands_undocumented_kinds_to_numpy():
-    """Visibility not boolean, a team column that does not match the robots: the NumPy
-    reference answers (or raises), whatever the backend."""
+    """Visibility not boolean: the NumPy reference answers whatever the backend; a team
+    column that does not match the robots is an error."""
     rng = np.random.default_rng(6)
     world = random_batch(rng, 2, 2)
     spec = ObservationSpec(n_team=1, n_opp=2)
@@ -319,7 +320,7 @@ def test_c_hands_undocumented_kinds_to_numpy():
         world.robots,
         world.robot_visible,
     )
-    with pytest.raises(IndexError):
+    with pytest.raises(ValueError, match="5 team codes for 4 robot rows"):
         build_observations_batch(short, [0], ObservationSpec(n_team=1, n_opp=3), backend="c")
 
 
