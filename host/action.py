@@ -23,13 +23,14 @@ Out-of-range values are not an error: they follow the packet's documented clamp 
 0..15). NaN or infinite values raise ``ValueError`` naming the agent and the entry. Kicks
 are "normal" (fire when the ball sensor sees the ball) unless ``forced_kick`` is set.
 
-A batched core stepping ``K`` fields takes :func:`actions_to_command_rows`: the same
-quantisation for all fields at once, as the firmware's command-buffer rows
-(:data:`COMMAND_ROW_FIELDS`), equal bit for bit to :func:`actions_to_commands` staged by
-:meth:`~firmware_model.firmware.Firmware.stage_commands`; :func:`command_rows_to_commands`
-and :func:`command_rows_to_actions` read rows back. It runs in C (``csrc/action_batch.c``,
-loaded by :mod:`host._native`) where that compiles and in NumPy otherwise (``backend=``,
-:func:`command_rows_backend`).
+The quantisation is written once, over ``K`` fields: :func:`actions_to_command_rows` gives
+the firmware's command-buffer rows (:data:`COMMAND_ROW_FIELDS`), what
+:meth:`~firmware_model.firmware.Firmware.stage_commands` writes for the commands;
+:func:`actions_to_commands` and :func:`action_to_command` are its one-field call, read back
+as :class:`~firmware_model.packet.RobotCommand`; :func:`command_rows_to_commands` and
+:func:`command_rows_to_actions` read rows back. It runs in C (``csrc/action_batch.c``,
+loaded by :mod:`host._native`) where that compiles and in NumPy, the reference, otherwise
+(``backend=``, :func:`command_rows_backend`); the two agree bit for bit.
 """
 
 from __future__ import annotations
@@ -59,8 +60,6 @@ from firmware_model.packet import (
     KICK_FORCED,
     RobotCommand,
     _quantize,
-    _quantize_one,
-    quantize_si,
 )
 from host import _native
 
@@ -142,24 +141,60 @@ def actions_to_commands(
     config: ActionConfig,
     agents: list[str] | tuple[str, ...],
 ) -> list[RobotCommand]:
-    """:func:`action_to_command` for many robots at once.
+    """:func:`action_to_command` for many robots at once: :func:`actions_to_command_rows`
+    of one field, as commands.
 
     Args:
         actions: (k, 6) normalised actions.
         robot_ids: (k,) wire ids.
         config: action scales.
         agents: k names for error messages.
+
+    Raises:
+        ValueError: wrong shapes, a robot id out of 0..15, or a NaN or infinite entry (or
+            one whose scaled velocity overflows); the message names the agent.
     """
     a = np.asarray(actions, dtype=np.float64)
     k = len(agents)
     if a.shape != (k, ACTION_SIZE):
         raise ValueError(f"actions must have shape ({k}, {ACTION_SIZE}), got {a.shape}")
-    finite = np.isfinite(a)
-    if not finite.all():
-        row = int(np.flatnonzero(~finite.all(axis=1))[0])
-        bad = [ACTION_NAMES[i] for i in np.flatnonzero(~finite[row])]
-        raise ValueError(f"action of {agents[row]} has non-finite entries {bad}: {a[row].tolist()}")
-    return _commands(a.tolist(), np.asarray(robot_ids).tolist(), config)
+    return _commands(a, robot_ids, config, agents)
+
+
+def _commands(
+    actions: np.ndarray | list,
+    robot_ids: np.ndarray | list,
+    config: ActionConfig,
+    agents: list[str] | tuple[str, ...] | None = None,
+) -> list[RobotCommand]:
+    """:func:`actions_to_commands` less its shape check ((k, 6) actions as an array or
+    nested lists, ``robot_ids`` as an array or a list): the rows of one field as commands.
+    ``agents`` names the agents in errors (their indices when None)."""
+    if type(robot_ids) is np.ndarray:
+        id_array, ids = robot_ids, robot_ids.tolist()
+    else:
+        ids = list(robot_ids)
+        id_array = np.asarray(ids)
+    a = actions if type(actions) is np.ndarray else np.asarray(actions, dtype=np.float64)
+    rows = _rows(a[None], id_array, config, "auto", agents)[0].tolist()
+    new, put = _new, _set
+    out = []
+    for robot_id, (_, speed, direction, dribble, cw, angular, power, mode) in zip(
+        ids, rows, strict=True
+    ):
+        # Python ints in range (the rows' checks): the instance the constructor's checks
+        # would accept, with the fields set directly
+        cmd = new(RobotCommand)
+        put(cmd, "robot_id", robot_id)
+        put(cmd, "speed", speed)
+        put(cmd, "direction", direction)
+        put(cmd, "dribble", dribble)
+        put(cmd, "rotate_cw", cw)
+        put(cmd, "angular_speed", angular)
+        put(cmd, "kick_power", power)
+        put(cmd, "kick_mode", mode)
+        out.append(cmd)
+    return out
 
 
 _KICK_ARM = int(KICK_ARM)
@@ -167,68 +202,7 @@ _KICK_CHIP = int(KICK_CHIP)
 _KICK_FORCED = int(KICK_FORCED)
 _new = object.__new__
 _set = object.__setattr__
-assert RobotCommand.__slots__ == (
-    "robot_id",
-    "speed",
-    "direction",
-    "dribble",
-    "rotate_cw",
-    "angular_speed",
-    "kick_power",
-    "kick_mode",
-)
-
-
-def _command(robot_id, speed, direction, dribble, rotate_cw, angular, power, mode):
-    """``RobotCommand(robot_id, ...)`` for fields :func:`_commands` computed, Python ints in
-    range: when the id is one too, the instance its ``__post_init__`` would accept as it is,
-    with the fields set directly; any other id takes the constructor and its checks."""
-    if type(robot_id) is not int or not 0 <= robot_id <= ROBOT_ID_MAX:
-        return RobotCommand(robot_id, speed, direction, dribble, rotate_cw, angular, power, mode)
-    cmd = _new(RobotCommand)
-    _set(cmd, "robot_id", robot_id)
-    _set(cmd, "speed", speed)
-    _set(cmd, "direction", direction)
-    _set(cmd, "dribble", dribble)
-    _set(cmd, "rotate_cw", rotate_cw)
-    _set(cmd, "angular_speed", angular)
-    _set(cmd, "kick_power", power)
-    _set(cmd, "kick_mode", mode)
-    return cmd
-
-
-def _commands(rows: list[list[float]], robot_ids: list, config: ActionConfig) -> list[RobotCommand]:
-    """The quantisation of :func:`actions_to_commands` on checked, finite rows.
-
-    One robot at a time with the math module; every field comes out as the vectorised
-    NumPy formulation gives it (:func:`~firmware_model.packet.quantize_si` for the
-    velocity, ``rint`` = ``round`` half to even, ``clip`` = ``min(max())``).
-    """
-    s = config.max_speed_m_s
-    w = config.max_angular_speed_rad_s
-    forced = _KICK_FORCED if config.forced_kick else 0
-    out = []
-    for robot_id, row in zip(robot_ids, rows, strict=True):
-        vx, vy, omega, kick, chip, dribble = row
-        vx, vy, omega = vx * s, vy * s, omega * w
-        if vx - vx != 0.0 or vy - vy != 0.0 or omega - omega != 0.0:  # scaled past finite
-            a = np.array(rows, dtype=np.float64).reshape(len(rows), ACTION_SIZE)
-            quantize_si(a[:, 0] * s, a[:, 1] * s, a[:, 2] * w)  # raises, naming the entry
-        speed, direction, angular, cw = _quantize_one(vx, vy, omega)
-        if kick > 1.0:  # rint(kick * 255) >= 255
-            power = KICK_POWER_MAX
-        elif kick > 0:
-            power = round(kick * KICK_POWER_MAX)
-        else:
-            power = 0
-        mode = (_KICK_ARM | (_KICK_CHIP if chip > 0 else 0) | forced) if power > 0 else 0
-        if dribble < -1.0:
-            dribble = -1.0
-        elif dribble > 1.0:
-            dribble = 1.0
-        level = round((dribble + 1.0) * 0.5 * DRIBBLE_MAX)
-        out.append(_command(robot_id, speed, direction, level, cw, angular, power, mode))
-    return out
+assert RobotCommand.__slots__ == ("robot_id", *COMMAND_ROW_FIELDS[1:])
 
 
 # ------------------------------------------------------------------ batched (K fields)
@@ -273,12 +247,23 @@ def actions_to_command_rows(
             names the field, the agent index and the entry. An unknown backend.
         NativeBuildError: ``backend="c"`` and the C hot path cannot be built.
     """
+    return _rows(actions, robot_ids, config, backend, None)
+
+
+def _rows(
+    actions: np.ndarray,
+    robot_ids: np.ndarray,
+    config: ActionConfig,
+    backend: str,
+    agents: list[str] | tuple[str, ...] | None,
+) -> np.ndarray:
+    """:func:`actions_to_command_rows`; errors name ``agents[i]`` (one field) when given."""
     kernel = _rows_kernel(backend)
     if kernel is not None:
         rows = _rows_native(kernel, actions, robot_ids, config)
         if rows is not None:
             return rows
-    return _rows_numpy(actions, robot_ids, config)
+    return _rows_numpy(actions, robot_ids, config, agents)
 
 
 def command_rows_backend(backend: str = "auto") -> str:
@@ -380,8 +365,18 @@ def _rows_native(
     return rows
 
 
-def _rows_numpy(actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig) -> np.ndarray:
-    """The NumPy reference of :func:`actions_to_command_rows`."""
+def _rows_numpy(
+    actions: np.ndarray,
+    robot_ids: np.ndarray,
+    config: ActionConfig,
+    agents: list[str] | tuple[str, ...] | None = None,
+) -> np.ndarray:
+    """The NumPy reference of :func:`actions_to_command_rows` (errors name ``agents[i]``
+    when given, else field and agent index)."""
+
+    def who(f: int, i: int) -> str:
+        return f"field {f} agent {i}" if agents is None else str(agents[i])
+
     a = np.asarray(actions, dtype=np.float64)
     if a.ndim != 3 or a.shape[2] != ACTION_SIZE:
         raise ValueError(f"actions must have shape (K, m, {ACTION_SIZE}), got {a.shape}")
@@ -398,9 +393,7 @@ def _rows_numpy(actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig
     if not finite.all():
         f, i = (int(v) for v in np.argwhere(~finite.all(axis=2))[0])
         bad = [ACTION_NAMES[j] for j in np.flatnonzero(~finite[f, i])]
-        raise ValueError(
-            f"action of field {f} agent {i} has non-finite entries {bad}: {a[f, i].tolist()}"
-        )
+        raise ValueError(f"action of {who(f, i)} has non-finite entries {bad}: {a[f, i].tolist()}")
     vx = a[..., 0] * config.max_speed_m_s
     vy = a[..., 1] * config.max_speed_m_s
     omega = a[..., 2] * config.max_angular_speed_rad_s
@@ -412,9 +405,7 @@ def _rows_numpy(actions: np.ndarray, robot_ids: np.ndarray, config: ActionConfig
             for name, v in (("vx", vx), ("vy", vy), ("omega", omega))
             if not np.isfinite(v[f, i])
         ]
-        raise ValueError(
-            f"action of field {f} agent {i} scales to non-finite {bad}: {a[f, i].tolist()}"
-        )
+        raise ValueError(f"action of {who(f, i)} scales to non-finite {bad}: {a[f, i].tolist()}")
     q = _quantize(vx, vy, omega)
     rows = np.empty((n_fields, m, CMD_FIELDS), dtype=np.int32)
     rows[..., 0] = 1
