@@ -1,4 +1,6 @@
-"""Batched action quantisation: command rows equal to the scalar path, bit for bit."""
+"""The action quantisation over K fields: command rows equal to the documented
+quantisation (the packet's from_si, half-to-even rounding), the one-field commands to the
+rows, and the C backend to the NumPy reference, bit for bit."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import pytest
 
 from firmware_model.config import DIRECTION_STEPS
 from firmware_model.firmware import _COMMAND_FIELDS, Firmware
-from firmware_model.packet import DIRECTION_STEP_RAD, RobotCommand
+from firmware_model.packet import DIRECTION_STEP_RAD, KICK_ARM, KICK_CHIP, KICK_FORCED, RobotCommand
 from host import _native, action
 from host.action import (
     ACTION_SIZE,
@@ -49,12 +51,30 @@ _EDGES = np.array(
 )
 
 
-def scalar_rows(actions: np.ndarray, ids: np.ndarray, config: ActionConfig) -> np.ndarray:
-    """The rows Firmware.stage_commands writes for actions_to_commands, field by field."""
-    names = [f"agent_{i}" for i in range(actions.shape[1])]
+def reference_rows(actions: np.ndarray, ids: np.ndarray, config: ActionConfig) -> np.ndarray:
+    """The module table's quantisation, robot by robot, from documented pieces only: the
+    packet's :meth:`RobotCommand.from_si` for the velocity, ``round`` (half to even) for
+    kick power and dribble level, and the Firmware's staging of the command."""
     out = []
     for field in actions:
-        cmds = actions_to_commands(field, ids, config, names)
+        cmds = []
+        for robot_id, (vx, vy, omega, kick, chip, dribble) in zip(ids, field.tolist(), strict=True):
+            power = round(min(max(kick, 0.0), 1.0) * 255)
+            mode = (KICK_ARM | (KICK_CHIP if chip > 0 else 0)) if power else 0
+            if power and config.forced_kick:
+                mode |= KICK_FORCED
+            s, w = config.max_speed_m_s, config.max_angular_speed_rad_s
+            cmds.append(
+                RobotCommand.from_si(
+                    int(robot_id),
+                    vx * s,
+                    vy * s,
+                    omega * w,
+                    dribble=round((min(max(dribble, -1.0), 1.0) + 1.0) / 2 * 15),
+                    kick_power=power,
+                    kick_mode=mode,
+                )
+            )
         out.append([[1, *_COMMAND_FIELDS(c)] for c in cmds])
     return np.array(out, dtype=np.int32).reshape(actions.shape[0], actions.shape[1], 8)
 
@@ -70,18 +90,18 @@ def random_actions(rng: np.random.Generator, m: int) -> np.ndarray:
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("config", CONFIGS)
 @pytest.mark.parametrize("m", [1, 6, 12])
-def test_rows_equal_the_scalar_path(config, m, backend):
+def test_rows_equal_the_documented_quantisation(config, m, backend):
     rng = np.random.default_rng(m)
     ids = rng.integers(0, 16, m)
     for _ in range(30):
         actions = random_actions(rng, m)
         rows = actions_to_command_rows(actions, ids, config, backend=backend)
         assert rows.dtype == np.int32 and rows.shape == (K, m, len(COMMAND_ROW_FIELDS))
-        np.testing.assert_array_equal(rows, scalar_rows(actions, ids, config))
+        np.testing.assert_array_equal(rows, reference_rows(actions, ids, config))
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_rows_equal_the_scalar_path_on_velocity_ties(backend):
+def test_rows_equal_the_documented_quantisation_on_velocity_ties(backend):
     """Speeds on half-integer mm/s (and directions near half steps) take the packet's tie
     path in the scalar code; the rows agree there too."""
     config = ActionConfig(max_speed_m_s=1.0)
@@ -95,7 +115,7 @@ def test_rows_equal_the_scalar_path_on_velocity_ties(backend):
     ids = np.zeros(len(k), dtype=np.int64)
     np.testing.assert_array_equal(
         actions_to_command_rows(actions, ids, config, backend=backend),
-        scalar_rows(actions, ids, config),
+        reference_rows(actions, ids, config),
     )
 
 
@@ -232,7 +252,7 @@ def adversarial_actions() -> np.ndarray:
     "config",
     (*CONFIGS, ActionConfig(max_speed_m_s=1.0, max_angular_speed_rad_s=1.0, forced_kick=True)),
 )
-def test_c_equals_numpy_and_scalar_on_adversarial_inputs(config):
+def test_c_equals_numpy_and_the_reference_on_adversarial_inputs(config):
     base = adversarial_actions()
     rng = np.random.default_rng(11)
     mixed = np.where(rng.random(base.shape) < 0.5, base, base[rng.permutation(len(base))])
@@ -242,7 +262,7 @@ def test_c_equals_numpy_and_scalar_on_adversarial_inputs(config):
         ids = rng.integers(0, 16, n // 4)
         got = actions_to_command_rows(actions, ids, config, backend="c")
         np.testing.assert_array_equal(got, actions_to_command_rows(actions, ids, config, "numpy"))
-        np.testing.assert_array_equal(got, scalar_rows(actions, ids, config))
+        np.testing.assert_array_equal(got, reference_rows(actions, ids, config))
 
 
 @needs_c
@@ -341,7 +361,7 @@ def test_auto_falls_back_to_numpy_with_one_warning(monkeypatch):
     ids = np.arange(3)
     with pytest.warns(RuntimeWarning, match="action C hot path unavailable.*no C compiler"):
         got = actions_to_command_rows(actions, ids, ActionConfig())
-    np.testing.assert_array_equal(got, scalar_rows(actions, ids, ActionConfig()))
+    np.testing.assert_array_equal(got, reference_rows(actions, ids, ActionConfig()))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # warned once per process
         np.testing.assert_array_equal(actions_to_command_rows(actions, ids, ActionConfig()), got)
@@ -369,6 +389,6 @@ def test_scales_of_other_types_agree():
         (ActionConfig(max_speed_m_s=np.float32(1.3), max_angular_speed_rad_s=2.0), False),
     ):
         got = actions_to_command_rows(actions, ids, config, backend="c")
-        np.testing.assert_array_equal(got, scalar_rows(actions, ids, config))
+        np.testing.assert_array_equal(got, reference_rows(actions, ids, config))
         np.testing.assert_array_equal(got, actions_to_command_rows(actions, ids, config, "numpy"))
         assert (action._rows_native(kernel, actions, ids, config) is not None) == c_path

@@ -1,9 +1,10 @@
-"""The batched tracker against K scalar trackers fed the same frames, and its C backend
-against its NumPy backend."""
+"""The tracker over K fields: field k of a K-field tracker equals the one-field Tracker fed
+field k's frames as Detections, and the C backend equals the NumPy reference."""
 
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 import warnings
 from dataclasses import dataclass
@@ -171,7 +172,19 @@ def assert_field_matches(batch: BatchWorldArrays, k: int, tracker: Tracker, t: f
     assert not batch.robots[k, unseen].any()
 
 
-COUNTERS = ("frames", "stale_frames", "robot_resets", "ball_outliers", "ball_resets")
+COUNTERS = (
+    "frames",
+    "stale_frames",
+    "robot_resets",
+    "ball_outliers",
+    "ball_resets",
+    "stale_measurements",
+    "bad_times",
+    "bad_positions",
+    "bad_orientations",
+    "clock_outliers",
+    "clock_jumps",
+)
 
 
 def assert_counters_match(batch: BatchTracker, trackers: list[Tracker]) -> None:
@@ -188,7 +201,7 @@ def feed_scalar(trackers: list[Tracker], frame: Frame, fields: np.ndarray) -> No
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_matches_scalar_trackers_frame_by_frame(backend: str) -> None:
+def test_field_k_equals_a_one_field_tracker_frame_by_frame(backend: str) -> None:
     k_all = 5
     frames = make_stream(0, k_all, 200)
     batch = BatchTracker(None, k_all, IDS, TEAM, backend=backend)
@@ -370,6 +383,8 @@ EXACT_STATE = (
     "_bseen",
     "_pend_valid",
     "_camera_t",
+    "_t_last",
+    "_jump_t",
     *COUNTERS,
 )
 BALL_MEAN = ("_bx", "_by", "_bvx", "_bvy")
@@ -523,6 +538,54 @@ def test_c_matches_numpy_on_long_random_streams(config: TrackerConfig) -> None:
     for name in ("stale_frames", "robot_resets", "ball_outliers", "ball_resets"):
         assert getattr(ref, name).sum() > 0, name
     assert (ref.ball_outliers > ref.ball_resets).any()
+
+
+def spoil(rng: np.random.Generator, args: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``args`` with bad input sprinkled in: non-finite and implausible positions, infinite
+    yaw, non-finite capture times, clock jumps both ways."""
+    out = {k: np.array(v, copy=True) for k, v in args.items()}
+    k_all, n = out["robot_seen"].shape
+    bad = (math.nan, math.inf, -math.inf, 1e6, -12.0)
+    pick = rng.random((k_all, n, 2)) < 0.01
+    out["robot_xy"][pick] = rng.choice(bad, pick.sum())
+    pick = rng.random((k_all, 2)) < 0.01
+    out["ball_xy"][pick] = rng.choice(bad, pick.sum())
+    pick = rng.random((k_all, n)) < 0.01
+    out["robot_yaw"][pick] = rng.choice((math.inf, -math.inf), pick.sum())
+    pick = rng.random(k_all) < 0.01
+    out["t_capture"][pick] = rng.choice((math.nan, math.inf, -math.inf), pick.sum())
+    pick = rng.random(k_all) < 0.01
+    out["t_capture"][pick] += rng.choice((1e15, -50.0, 3.0), pick.sum())
+    return out
+
+
+@needs_c
+@pytest.mark.parametrize("n_cameras", [1, 3])
+def test_c_matches_numpy_on_bad_input_and_several_cameras(n_cameras: int) -> None:
+    k_all = 6
+    rng = np.random.default_rng(21 + n_cameras)
+    frames = random_frames(rng, k_all, 900)
+    c = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="c", n_cameras=n_cameras)
+    ref = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="numpy", n_cameras=n_cameras)
+    for frame in frames:
+        args = spoil(rng, frame["args"])
+        camera = rng.integers(0, n_cameras, k_all)
+        if n_cameras > 1:  # a lagging camera's frames: older than the other's
+            args["t_capture"] = args["t_capture"] - np.where(camera == 1, 0.01, 0.0)
+        fields = None if rng.random() < 0.7 else rng.permutation(k_all)[: rng.integers(1, k_all)]
+        cam = camera if fields is None else camera[fields]
+        with np.errstate(all="ignore"):
+            c.update(**take(args, fields), fields=fields, camera=cam)
+        ref.update(**take(args, fields), fields=fields, camera=cam)
+        assert_same_state(c, ref)
+        w = c.world_arrays(frame["t_query"])
+        assert_same_world(w, ref.world_arrays(frame["t_query"]))
+        assert np.isfinite(w.robots).all() and np.isfinite(w.ball).all()
+    for name in ("bad_times", "bad_positions", "bad_orientations", "clock_outliers"):
+        assert ref.__dict__[name].sum() > 0, name
+    assert (ref.stale_measurements.sum() > 0) == (n_cameras > 1)
+    with pytest.raises(ValueError, match="camera"):
+        c.update(**frames[0]["args"], camera=np.full(k_all, n_cameras))
 
 
 @needs_c
