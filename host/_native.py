@@ -128,7 +128,6 @@ class TrackerStruct(ctypes.Structure):
         ("ball_window", _f64),
         ("ball_max_speed", _f64),
         ("ball_max_ext", _f64),
-        ("tiny", _f64),
         ("max_pos", _f64),
         ("max_jump", _f64),
         *((name, _ptr) for name in TRACKER_POINTERS),
@@ -230,6 +229,7 @@ def _configure(lib: ctypes.CDLL) -> None:
         {
             "tb_update": (None, [_ptr, _ptr]),
             "tb_world": (None, [_ptr, _ptr]),
+            "tb_py_hypot": (_f64, [_f64, _f64]),
             "obs_constants": (None, [_ptr]),
             "obs_batch": (None, [_ptr, _i64, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
             "act_constants": (None, [_ptr]),

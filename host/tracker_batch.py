@@ -17,8 +17,8 @@ noise; the yaw innovation is wrapped to [-pi, pi). Because the model, the noise 
 measurement are the same for x and y and act on each coordinate separately, the 6x6
 covariance is block diagonal with three 2x2 (position, rate) blocks, and the x and y blocks
 stay equal. The filter keeps those blocks only: this is the exact linear Kalman filter for
-this model, not an approximation. A frame without a
-robot's orientation updates its position only.
+this model, not an approximation. A frame without a robot's orientation updates its
+position only.
 
 Ball: state ``(x, y, vx, vy)``, the same constant-velocity filter (``ball_accel_psd``) whose
 mean prediction also applies a constant friction deceleration ``ball_friction_m_s2`` against
@@ -70,10 +70,11 @@ term by term in the same float64 order, on the same state arrays (updated in pla
 code holds their addresses from construction on), with about 4 µs of Python per call; it
 reads the inputs through their strides (views are not copied). About 13 µs per frame for
 ``K`` = 64, ``n`` = 1 and 30 µs for ``K`` = 64, ``n`` = 12 on the 2-core development VM.
-The two backends agree bit for bit on the robots, and on the ball wherever the C
-library's ``hypot`` is the one ``np.hypot`` calls (glibc's, on Linux; it gives the ball's
-speed and the kick check), else to an ulp or so on the ball. ``"auto"`` (the default)
-takes C when it compiles and falls back to NumPy with a :class:`RuntimeWarning`, as
+The two backends agree bit for bit, on every platform: the ball's speed takes
+:func:`py_hypot` (CPython 3.11's ``math.hypot``, written out in C and in NumPy; the
+platform's ``hypot`` differs from it in the last bit at times), so the numbers are also
+those of the former scalar tracker. ``"auto"`` (the default) takes C when it compiles and
+falls back to NumPy with a :class:`RuntimeWarning`, as
 :class:`firmware_model.firmware.Firmware` does.
 """
 
@@ -102,7 +103,6 @@ BACKENDS = ("auto", "c", "numpy")
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _PI2 = math.pi**2
-_TINY = float(np.finfo(np.float64).smallest_subnormal)
 # Robot state rows (axis 0 of BatchTracker._robot).
 _M = slice(0, 3)  # x, y, yaw
 _V = slice(3, 6)  # vx, vy, omega
@@ -236,6 +236,62 @@ class TrackerConfig:
                 raise ValueError(f"{name} must be finite, got {value!r}")
 
 
+_SPLIT = 134217729.0  # 2^27 + 1, Veltkamp's splitting constant
+
+
+def _add_exact(total: np.ndarray, err: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Neumaier's compensated step: ``total + x`` and ``err`` plus its rounding error."""
+    new = total + x
+    return new, err + ((total - new) + x)
+
+
+def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``math.hypot`` of CPython 3.11 element by element, bit for bit: its algorithm
+    (power-of-two scaling, Veltkamp-Dekker squares, compensated sums, a differential
+    correction of the square root) in NumPy, as ``py_hypot`` of ``csrc/tracker_batch.c``
+    writes it in C.
+
+    ``np.hypot`` is the platform's libm ``hypot``, which differs from it in the last bit at
+    times; the tracker's ball speed takes this one, the same on every platform.
+    """
+    ax = np.abs(x)
+    ay = np.abs(y)
+    big = np.fmax(ax, ay)
+    ok = np.isfinite(big) & (big > 0.0) & ~np.isnan(ax) & ~np.isnan(ay)
+    e = np.frexp(np.where(ok, big, 1.0))[1]
+    tiny = ok & (e < -1023)  # ldexp(1, -e) would overflow: divide by the larger instead
+    scale = np.ldexp(1.0, np.where(tiny, 0, -e))
+    csum = np.ones_like(ax)
+    frac1 = frac2 = frac3 = np.zeros_like(ax)
+    plain = ok & ~tiny
+    for v in (ax, ay):
+        d = np.where(plain, v, 0.5) * scale  # 0.5: a harmless stand-in for the rest
+        t = d * _SPLIT
+        hi = t - (t - d)
+        lo = d - hi
+        csum, frac1 = _add_exact(csum, frac1, hi * hi)
+        csum, frac2 = _add_exact(csum, frac2, 2.0 * hi * lo)
+        frac3 = frac3 + lo * lo
+    h = np.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
+    t = h * _SPLIT
+    hi = t - (t - h)
+    lo = h - hi
+    csum, frac1 = _add_exact(csum, frac1, -hi * hi)
+    csum, frac2 = _add_exact(csum, frac2, -2.0 * hi * lo)
+    csum, frac3 = _add_exact(csum, frac3, -lo * lo)
+    out = (h + (csum - 1.0 + (frac1 + frac2 + frac3)) / (2.0 * h)) / scale
+    if np.count_nonzero(tiny):
+        s1 = 1.0
+        e1 = np.zeros_like(ax)
+        for v in (ax, ay):
+            d = np.where(tiny, v / np.where(tiny, big, 1.0), 0.0)
+            s1, e1 = _add_exact(s1, e1, d * d)
+        out = np.where(tiny, big * np.sqrt(s1 - 1.0 + e1), out)
+    if not ok.all():  # zeros, infinities and NaN: np.hypot gives what math.hypot gives
+        out = np.where(ok, out, np.hypot(x, y))
+    return out
+
+
 def _ball_predict(
     x: np.ndarray,
     y: np.ndarray,
@@ -243,36 +299,37 @@ def _ball_predict(
     vy: np.ndarray,
     dt: np.ndarray,
     decel: float,
-    forward: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`host.tracker._ball_mean_predict` on (m,) arrays.
-
-    Constant velocity with a constant deceleration against the velocity until rest; plain
-    constant velocity where ``dt <= 0`` (and everywhere when ``decel <= 0``). ``forward``
-    promises ``dt > 0`` wherever the result is used and skips that case.
-    """
+    """The ball's mean prediction on (m,) arrays: constant velocity with a constant
+    deceleration against the velocity until rest; plain constant velocity where
+    ``dt <= 0`` (and everywhere when ``decel <= 0``); a ball at rest stays put."""
     if decel <= 0.0:
         return x + vx * dt, y + vy * dt, vx, vy
-    speed = np.hypot(vx, vy)
+    speed = py_hypot(vx, vy)
     tau = np.minimum(dt, speed / decel)
     travelled = speed * tau - 0.5 * decel * tau * tau
     new_speed = speed - decel * tau
-    # A ball at rest (speed 0, so velocity 0) is divided by the smallest positive float
-    # instead: its unit vector is 0 and it stays put; any other speed is left as it is.
-    speed = np.maximum(speed, _TINY)
+    rest = speed == 0.0
+    any_rest = np.count_nonzero(rest)
+    if any_rest:
+        speed = np.where(rest, 1.0, speed)
     ux = vx / speed
     uy = vy / speed
     px = x + ux * travelled
     py = y + uy * travelled
     pvx = ux * new_speed
     pvy = uy * new_speed
-    if not forward:
-        back = dt <= 0.0
-        if np.count_nonzero(back):
-            px = np.where(back, x + vx * dt, px)
-            py = np.where(back, y + vy * dt, py)
-            pvx = np.where(back, vx, pvx)
-            pvy = np.where(back, vy, pvy)
+    if any_rest:
+        px = np.where(rest, x, px)
+        py = np.where(rest, y, py)
+        pvx = np.where(rest, 0.0, pvx)
+        pvy = np.where(rest, 0.0, pvy)
+    back = dt <= 0.0
+    if np.count_nonzero(back):
+        px = np.where(back, x + vx * dt, px)
+        py = np.where(back, y + vy * dt, py)
+        pvx = np.where(back, vx, pvx)
+        pvy = np.where(back, vy, pvy)
     return px, py, pvx, pvy
 
 
@@ -459,7 +516,6 @@ class BatchTracker:
         st.ball_window = float(cfg.ball_reset_window_s)
         st.ball_max_speed = float(cfg.ball_max_speed_m_s)
         st.ball_max_ext = float(cfg.ball_max_extrapolation_s)
-        st.tiny = _TINY
         st.max_pos = float(cfg.max_abs_position_m)
         st.max_jump = float(cfg.max_clock_jump_s)
         for name in TRACKER_POINTERS:
@@ -856,7 +912,7 @@ class BatchTracker:
                 meas = meas ^ stale
                 old = old ^ stale
         # Predict (the scalar tracker's sums in its order) and gate.
-        px, py, pvx, pvy = _ball_predict(x, y, vx, vy, dt, cfg.ball_friction_m_s2, forward=True)
+        px, py, pvx, pvy = _ball_predict(x, y, vx, vy, dt, cfg.ball_friction_m_s2)
         dt2 = dt * dt
         pa = a + 2.0 * dt * b + dt2 * c + q * dt2 * dt / 3.0
         pb = b + dt * c + 0.5 * q * dt2
@@ -886,7 +942,7 @@ class BatchTracker:
                 & pending_valid
                 & (gap > 0.0)
                 & (gap <= cfg.ball_reset_window_s)
-                & (np.hypot(zx - pend_x, zy - pend_y) <= cfg.ball_max_speed_m_s * gap)
+                & (py_hypot(zx - pend_x, zy - pend_y) <= cfg.ball_max_speed_m_s * gap)
             )
             keep = outlier ^ reset
             # An outlier keeps the prediction (the state moves to t, the measurement is

@@ -1,9 +1,9 @@
 /* The C hot path of host.tracker_batch.BatchTracker: the same Kalman filters, field by
  * field and robot by robot, in the NumPy backend's float64 order term by term.
  *
- * Only + - * / are used beside fmod (exact) and libm's hypot (the function np.hypot
- * calls where NumPy uses the platform's libm), so the results equal the NumPy backend's
- * bit for bit wherever both use the same hypot. Compile with -ffp-contract=off: a fused
+ * Only + - * / and sqrt are used beside fmod, frexp and ldexp (all exact) and CPython's
+ * hypot algorithm written out (py_hypot), so the results equal the NumPy backend's bit for
+ * bit on every platform. Compile with -ffp-contract=off: a fused
  * multiply-add would change the last bit.
  *
  * Only entries that are measured are computed; the NumPy backend computes every entry
@@ -57,21 +57,81 @@ static int rb(int64_t base, int64_t offset) {
     return *(const uint8_t *)(intptr_t)(base + offset) != 0;
 }
 
-/* _ball_predict of tracker_batch.py for one field (forward: dt > 0 is promised). */
+/* Neumaier's compensated step: *sum += x, its rounding error into *err. */
+static inline void add_exact(double *sum, double *err, double x) {
+    double old = *sum;
+    *sum += x;
+    *err += (old - *sum) + x;
+}
+
+/* math.hypot(x, y) of CPython 3.11 (mathmodule.c vector_norm for two coordinates):
+   power-of-two scaling, Veltkamp-Dekker squares, compensated sums, one differential
+   correction of the square root. The tracker's ball speed takes it, so that the numbers
+   are the same on every platform (libm's hypot differs from it in the last bit at times);
+   py_hypot of tracker_batch.py is its NumPy form. */
+static double py_hypot(double x, double y) {
+    const double split = 134217729.0; /* 2^27 + 1 */
+    double v[2] = {fabs(x), fabs(y)}, max = 0.0;
+    if (v[0] > max) max = v[0];
+    if (v[1] > max) max = v[1];
+    if (isinf(max)) return max;
+    if (isnan(v[0]) || isnan(v[1])) return NAN;
+    if (max == 0.0) return max;
+    double csum = 1.0, frac1 = 0.0, frac2 = 0.0, frac3 = 0.0, t, hi, lo, h, d;
+    int e;
+    frexp(max, &e);
+    if (e < -1023) { /* ldexp(1, -e) would overflow: divide by max instead */
+        for (int i = 0; i < 2; ++i) {
+            d = v[i] / max;
+            add_exact(&csum, &frac1, d * d);
+        }
+        return max * sqrt(csum - 1.0 + frac1);
+    }
+    const double scale = ldexp(1.0, -e);
+    for (int i = 0; i < 2; ++i) {
+        d = v[i] * scale;
+        t = d * split;
+        hi = t - (t - d);
+        lo = d - hi;
+        add_exact(&csum, &frac1, hi * hi);
+        add_exact(&csum, &frac2, 2.0 * hi * lo);
+        frac3 += lo * lo;
+    }
+    h = sqrt(csum - 1.0 + (frac1 + frac2 + frac3));
+    t = h * split;
+    hi = t - (t - h);
+    lo = h - hi;
+    add_exact(&csum, &frac1, -hi * hi);
+    add_exact(&csum, &frac2, -2.0 * hi * lo);
+    add_exact(&csum, &frac3, -lo * lo);
+    d = csum - 1.0 + (frac1 + frac2 + frac3);
+    return (h + d / (2.0 * h)) / scale;
+}
+
+double tb_py_hypot(double x, double y) { return py_hypot(x, y); }
+
+/* _ball_predict of tracker_batch.py for one field: constant velocity where dt <= 0, at rest
+   where the speed is 0, else the friction model. */
 static void ball_predict(double x, double y, double vx, double vy, double dt, double decel,
-                         double tiny, int forward, double out[4]) {
-    if (decel <= 0.0 || (!forward && dt <= 0.0)) {
+                         double out[4]) {
+    if (decel <= 0.0 || dt <= 0.0) {
         out[0] = x + vx * dt;
         out[1] = y + vy * dt;
         out[2] = vx;
         out[3] = vy;
         return;
     }
-    double speed = hypot(vx, vy);
+    double speed = py_hypot(vx, vy);
+    if (speed == 0.0) {
+        out[0] = x;
+        out[1] = y;
+        out[2] = 0.0;
+        out[3] = 0.0;
+        return;
+    }
     double tau = np_minimum(dt, speed / decel);
     double travelled = speed * tau - 0.5 * decel * tau * tau;
     double new_speed = speed - decel * tau;
-    speed = (speed < tiny) ? tiny : speed; /* np.maximum(speed, tiny); NaN stays */
     double ux = vx / speed;
     double uy = vy / speed;
     out[0] = x + ux * travelled;
@@ -101,8 +161,7 @@ static void update_ball(const tb_tracker *s, int64_t k, double t, double zx, dou
             return;
         }
         double p[4];
-        ball_predict(s->bx[k], s->by[k], s->bvx[k], s->bvy[k], dt, s->ball_decel, s->tiny, 1,
-                     p);
+        ball_predict(s->bx[k], s->by[k], s->bvx[k], s->bvy[k], dt, s->ball_decel, p);
         double a = s->ba[k], b = s->bb[k], c = s->bc[k];
         double dt2 = dt * dt;
         double pa = a + 2.0 * dt * b + dt2 * c + q * dt2 * dt / 3.0;
@@ -116,7 +175,7 @@ static void update_ball(const tb_tracker *s, int64_t k, double t, double zx, dou
             double px = s->pend_x[k], py = s->pend_y[k];
             double gap = t - s->pend_t[k];
             if (s->pend_valid[k] && gap > 0.0 && gap <= s->ball_window &&
-                hypot(zx - px, zy - py) <= s->ball_max_speed * gap) {
+                py_hypot(zx - px, zy - py) <= s->ball_max_speed * gap) {
                 /* Two consistent outliers (the ball was kicked): restart from them. */
                 s->ball_resets[k] += 1;
                 nx = zx;
@@ -332,8 +391,7 @@ void tb_world(const tb_tracker *s, const tb_query *q) {
         double tm = s->btm[k];
         double dt = np_minimum(t_now, tm + s->ball_max_ext) - s->bt[k];
         double p[4];
-        ball_predict(s->bx[k], s->by[k], s->bvx[k], s->bvy[k], dt, s->ball_decel, s->tiny, 0,
-                     p);
+        ball_predict(s->bx[k], s->by[k], s->bvx[k], s->bvy[k], dt, s->ball_decel, p);
         double *bo = ball + 6 * i;
         bo[0] = p[0];
         bo[1] = p[1];

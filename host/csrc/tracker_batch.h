@@ -32,7 +32,6 @@ typedef struct {
     double ball_window;
     double ball_max_speed;
     double ball_max_ext;
-    double tiny; /* the smallest positive (subnormal) double */
     /* Entry checks. */
     double max_pos;  /* |x|, |y| above this is implausible */
     double max_jump; /* a capture time this far from the field's latest is a clock jump */
@@ -81,5 +80,7 @@ size_t tb_frame_size(void);
 size_t tb_query_size(void);
 void tb_update(const tb_tracker *s, const tb_frame *f);
 void tb_world(const tb_tracker *s, const tb_query *q);
+/* math.hypot(x, y) as CPython computes it (for tests). */
+double tb_py_hypot(double x, double y);
 
 #endif

@@ -14,7 +14,7 @@ import pytest
 
 from host import _native
 from host.tracker import Tracker, TrackerConfig
-from host.tracker_batch import BatchTracker
+from host.tracker_batch import BatchTracker, py_hypot
 from host.world import BLUE, YELLOW, BatchWorldArrays, Detection
 
 
@@ -34,7 +34,7 @@ DT = 1.0 / 60.0
 LATENCY = 0.045
 IDS = np.array([0, 3, 1, 2], dtype=np.int64)
 TEAM = np.array([BLUE, BLUE, YELLOW, YELLOW], dtype=np.int8)
-RTOL, ATOL = 1e-9, 1e-12
+RTOL, ATOL = 0.0, 0.0  # field k equals the one-field tracker bit for bit
 
 
 @dataclass
@@ -388,7 +388,7 @@ EXACT_STATE = (
     *COUNTERS,
 )
 BALL_MEAN = ("_bx", "_by", "_bvx", "_bvy")
-BALL_RTOL, BALL_ATOL = 1e-12, 1e-12
+BALL_RTOL, BALL_ATOL = 0.0, 0.0  # bit for bit: the ball's speed is py_hypot in both
 
 
 def random_frames(rng: np.random.Generator, k_all: int, n_frames: int) -> list[dict]:
@@ -707,3 +707,20 @@ def test_unpickling_where_c_does_not_build(monkeypatch: pytest.MonkeyPatch) -> N
         moved.update(**frame["args"])
         assert_same_world(moved.world_arrays(frame["t_query"]), auto.world_arrays(frame["t_query"]))
     assert_same_state(moved, auto)
+
+
+def test_py_hypot_is_math_hypot_bit_for_bit() -> None:
+    """The ball's speed: CPython's math.hypot in NumPy and in C, over normal, huge,
+    subnormal and special inputs (the platform's hypot differs in the last bit at times)."""
+    rng = np.random.default_rng(31)
+    specials = [0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, 1.0, 1e-310, 1e300]
+    x = np.concatenate([rng.normal(0, s, 20000) for s in (1e-3, 1.0, 20.0, 1e-300, 1e-310)])
+    y = x[::-1] * rng.choice([1.0, 0.5, 1e-8, 0.0], x.shape)
+    x = np.concatenate([x, np.repeat(specials, len(specials))])
+    y = np.concatenate([y, np.tile(specials, len(specials))])
+    ref = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    np.testing.assert_array_equal(py_hypot(x, y).view(np.uint64), ref.view(np.uint64))
+    if C_OK:
+        lib = _native.load()
+        got = np.array([lib.tb_py_hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+        np.testing.assert_array_equal(got.view(np.uint64), ref.view(np.uint64))
