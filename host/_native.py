@@ -9,7 +9,8 @@
   struct :class:`ActionParams`).
 
 It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`,
-:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``): on first use into
+:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``, plus ``-fno-math-errno``
+so that ``sqrt`` compiles to one instruction; errno is never read): on first use into
 ``host/_build/host_<hash>.so``, the hash covering all ``csrc`` sources, the compiler and its
 flags, or into the user cache when ``host/`` is not writable. :func:`load` checks every
 struct's size against the library's ``*_size()``; each hot path checks the header constants
@@ -27,6 +28,7 @@ import ctypes
 from pathlib import Path
 
 from firmware_model._native import (
+    CFLAGS,
     NativeBuildError,
     NativeLibrary,
     bind,
@@ -256,6 +258,7 @@ HOST = NativeLibrary(
     configure=_configure,
     error=HostBuildError,
     what="the host's C hot paths",
+    cflags=(*CFLAGS, "-fno-math-errno"),  # sqrt inline; no result changes
 )
 """The host's library (every ``csrc/*.c``)."""
 

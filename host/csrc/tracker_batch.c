@@ -12,6 +12,7 @@
 #include "tracker_batch.h"
 
 #include <math.h>
+#include <string.h>
 
 #define PI 3.141592653589793
 #define TWO_PI 6.283185307179586
@@ -77,9 +78,22 @@ static double py_hypot(double x, double y) {
     if (isinf(max)) return max;
     if (isnan(v[0]) || isnan(v[1])) return NAN;
     if (max == 0.0) return max;
-    double csum = 1.0, frac1 = 0.0, frac2 = 0.0, frac3 = 0.0, t, hi, lo, h, d;
+    double csum = 1.0, frac1 = 0.0, frac2 = 0.0, frac3 = 0.0, t, hi, lo, h, d, scale, unscale;
     int e;
-    frexp(max, &e);
+    uint64_t bits;
+    memcpy(&bits, &max, sizeof bits);
+    const int biased = (int)(bits >> 52); /* max > 0: no sign bit */
+    if (biased >= 1 && biased <= 2044) { /* frexp and ldexp by the exponent bits */
+        e = biased - 1022;
+        bits = (uint64_t)(1023 - e) << 52;
+        memcpy(&scale, &bits, sizeof scale);
+        bits = (uint64_t)(1023 + e) << 52;
+        memcpy(&unscale, &bits, sizeof unscale); /* 1 / scale, exactly */
+    } else {
+        frexp(max, &e);
+        scale = ldexp(1.0, -e); /* overflows where e < -1023: not used there */
+        unscale = 0.0;
+    }
     if (e < -1023) { /* ldexp(1, -e) would overflow: divide by max instead */
         for (int i = 0; i < 2; ++i) {
             d = v[i] / max;
@@ -87,7 +101,6 @@ static double py_hypot(double x, double y) {
         }
         return max * sqrt(csum - 1.0 + frac1);
     }
-    const double scale = ldexp(1.0, -e);
     for (int i = 0; i < 2; ++i) {
         d = v[i] * scale;
         t = d * split;
@@ -105,7 +118,9 @@ static double py_hypot(double x, double y) {
     add_exact(&csum, &frac2, -2.0 * hi * lo);
     add_exact(&csum, &frac3, -lo * lo);
     d = csum - 1.0 + (frac1 + frac2 + frac3);
-    return (h + d / (2.0 * h)) / scale;
+    h += d / (2.0 * h);
+    /* h / scale: a product by the exact inverse power of two rounds the same */
+    return unscale != 0.0 ? h * unscale : h / scale;
 }
 
 double tb_py_hypot(double x, double y) { return py_hypot(x, y); }
