@@ -235,7 +235,7 @@ def _configure(lib: ctypes.CDLL) -> None:
             "obs_constants": (None, [_ptr]),
             "obs_batch": (None, [_ptr, _i64, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
             "act_constants": (None, [_ptr]),
-            "act_rows": (_i64, [_ptr, _f64, _f64, _i32, _i64, _i64, _ptr, _ptr, _ptr, _ptr]),
+            "act_rows": (_i64, [_ptr, _f64, _f64, _i32, _i64, _i64, _ptr, _ptr, _ptr]),
         },
     )
     check_sizes(

@@ -279,7 +279,7 @@ def command_rows_backend(backend: str = "auto") -> str:
 
 def _load_rows_kernel() -> functools.partial:
     lib = _native.load()
-    _native.check_constants(lib, "act_constants", (ACTION_SIZE, CMD_FIELDS))
+    _native.check_constants(lib, "act_constants", (ACTION_SIZE, CMD_FIELDS, _ACT_TIE))
     return _bind_rows_kernel(lib)
 
 
@@ -306,6 +306,7 @@ def _bind_rows_kernel(lib: ctypes.CDLL, tie_band: float = _TIE_BAND) -> functool
 
 
 _rows_kernel = ProcessKernel("action C hot path", _load_rows_kernel)
+_ACT_TIE = 2  # the valid column of a row the C kernel leaves to NumPy (ACT_TIE)
 _RAD_TO_DEG = 180.0 / math.pi  # what np.degrees multiplies by (npy_rad2deg: x * (180.0/NPY_PI))
 _F64 = np.dtype(np.float64)
 _I64 = np.dtype(np.int64)
@@ -338,7 +339,6 @@ def _rows_native(
         return None
     n = n_fields * m
     rows = np.empty((n_fields, m, CMD_FIELDS), dtype=np.int32)
-    ties = np.empty(n, dtype=np.int64)
     address = data_address
     found = kernel(
         s,
@@ -349,15 +349,15 @@ def _rows_native(
         address(a),
         address(ids),
         address(rows),
-        address(ties),
     )
     if found < 0:  # an id out of range or a non-finite entry: the reference raises
         return None
     if found:  # speeds or directions within _TIE_BAND of a tie: NumPy's own rounding
-        index = ties[:found]
+        out = rows.reshape(n, CMD_FIELDS)
+        index = np.flatnonzero(out[:, 0] == _ACT_TIE)
         flat = a.reshape(n, ACTION_SIZE)[index]
         q = _quantize(flat[:, 0] * s, flat[:, 1] * s, flat[:, 2] * w)
-        out = rows.reshape(n, CMD_FIELDS)
+        out[index, 0] = 1
         out[index, 1] = q.speed
         out[index, 2] = q.direction
         out[index, 4] = q.rotate_cw

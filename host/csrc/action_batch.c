@@ -15,7 +15,7 @@
  * four times slower). np.minimum / np.clip are comparisons (every input is finite here);
  * -ffp-contract=off forbids fused multiply-adds. The integer results depend on hypot and
  * atan2 only through the side of a half-integer their scaled values fall on; within
- * tie_band of one the agent is reported back and Python recomputes it with NumPy, as
+ * tie_band of one the agent is marked (valid column ACT_TIE) and Python recomputes it with NumPy, as
  * _quantize_one does (NumPy's arctan2 may use SIMD kernels a last bit away from libm's
  * atan2; its hypot is libm's where measured).
  * No allocation, no global state.
@@ -26,9 +26,10 @@
 
 size_t act_params_size(void) { return sizeof(act_params); }
 
-void act_constants(int64_t out[2]) {
+void act_constants(int64_t out[3]) {
     out[0] = ACT_SIZE;
     out[1] = ACT_ROW;
+    out[2] = ACT_TIE;
 }
 
 /* Within band of a half-integer (the test of packet._quantize_one). */
@@ -36,7 +37,7 @@ static int near_tie(double x, double band) { return fabs(x - floor(x) - 0.5) < b
 
 int64_t act_rows(const act_params *p, double max_speed, double max_angular, int32_t forced,
                  int64_t n, int64_t m, const double *actions, const int64_t *ids,
-                 int32_t *rows, int64_t *ties) {
+                 int32_t *rows) {
     const double sat = p->saturate, band = p->tie_band;
     const double speed_max = p->speed_max, angular_max = p->angular_max;
     const int64_t steps_n = p->direction_steps;
@@ -88,7 +89,7 @@ int64_t act_rows(const act_params *p, double max_speed, double max_angular, int3
         if (k < 0.0) k = 0.0;
         if (k > 1.0) k = 1.0;
         const double power = rint(k * p->kick_power_max);
-        r[0] = 1;
+        r[0] = tie ? ACT_TIE : 1;
         r[1] = (int32_t)speed;
         r[2] = (int32_t)direction;
         r[3] = (int32_t)rint((d + 1.0) * 0.5 * p->dribble_max);
@@ -96,7 +97,7 @@ int64_t act_rows(const act_params *p, double max_speed, double max_angular, int3
         r[5] = (int32_t)angular;
         r[6] = (int32_t)power;
         r[7] = power > 0.0 ? (p->kick_arm | (a[4] > 0.0 ? p->kick_chip : 0) | forced) : 0;
-        if (tie) ties[n_ties++] = j;
+        n_ties += tie;
     }
     return n_ties;
 }

@@ -16,6 +16,7 @@
 
 #define ACT_SIZE 6 /* vx, vy, omega, kick, chip, dribble */
 #define ACT_ROW 8  /* the firmware's command row (FW_CMD_FIELDS) */
+#define ACT_TIE 2  /* the valid column of a row Python is to recompute */
 
 /* The packet's constants, set once by Python. */
 typedef struct {
@@ -35,20 +36,20 @@ typedef struct {
 
 size_t act_params_size(void);
 
-/* ACT_SIZE, ACT_ROW, in this order. */
-void act_constants(int64_t out[2]);
+/* ACT_SIZE, ACT_ROW, ACT_TIE, in this order. */
+void act_constants(int64_t out[3]);
 
 /* Quantise n = K * m actions (m robots per field, ids (m,) int64) with the action scales
  * max_speed (m/s) and max_angular (rad/s); forced is the kick mode's forced bit or 0.
  *
- * Returns the number of agents (flat indices written to ties[0..r), ties holding n) whose
- * scaled speed (mm/s) or direction (steps) lies within tie_band of a half-integer: their
- * speed, direction, rotate_cw and angular_speed are to be recomputed by NumPy, whose
- * arctan2 (and perhaps hypot) may differ from libm's in the last bit. Returns -1 for a
- * robot id out of 0..robot_id_max and -2 for a NaN or infinite action entry or scaled
- * velocity (rows are then incomplete; Python raises the reference's error). */
+ * Returns the number of agents whose scaled speed (mm/s) or direction (steps) lies within
+ * tie_band of a half-integer; their rows have ACT_TIE in the valid column, and their speed,
+ * direction, rotate_cw and angular_speed are to be recomputed by NumPy, whose arctan2 (and
+ * perhaps hypot) may differ from libm's in the last bit. Returns -1 for a robot id out of
+ * 0..robot_id_max and -2 for a NaN or infinite action entry or scaled velocity (rows are
+ * then incomplete; Python raises the reference's error). */
 int64_t act_rows(const act_params *p, double max_speed, double max_angular, int32_t forced,
                  int64_t n, int64_t m, const double *actions, const int64_t *ids,
-                 int32_t *rows, int64_t *ties);
+                 int32_t *rows);
 
 #endif

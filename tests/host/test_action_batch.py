@@ -293,11 +293,11 @@ def test_the_tie_band_recomputation_is_numpys():
     # the C loop alone reports the ties it leaves to NumPy
     n = actions.shape[1]
     rows = np.empty((1, n, 8), dtype=np.int32)
-    ties = np.empty(n, dtype=np.int64)
-    pointers = [a.ctypes.data for a in (actions, ids, rows, ties)]
+    pointers = [a.ctypes.data for a in (actions, ids, rows)]
     kernel = action._bind_rows_kernel(lib)
     found = kernel(1.0, 1.0, 0, n, n, *pointers)
     assert 0 < found < n
+    assert (rows[..., 0] == 2).sum() == found  # marked for NumPy (ACT_TIE)
     kernel = action._bind_rows_kernel(lib, tie_band=1.0)
     assert kernel(1.0, 1.0, 0, n, n, *pointers) == n
 
