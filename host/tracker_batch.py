@@ -286,7 +286,7 @@ def py_hypot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         for v in (ax, ay):
             d = np.where(tiny, v / np.where(tiny, big, 1.0), 0.0)
             s1, e1 = _add_exact(s1, e1, d * d)
-        out = np.where(tiny, big * np.sqrt(s1 - 1.0 + e1), out)
+        out = np.where(tiny, np.where(tiny, big, 0.0) * np.sqrt(s1 - 1.0 + e1), out)
     if not ok.all():  # zeros, infinities and NaN: np.hypot gives what math.hypot gives
         out = np.where(ok, out, np.hypot(x, y))
     return out
