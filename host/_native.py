@@ -9,7 +9,8 @@
   struct :class:`ActionParams`).
 
 It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`,
-:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``): on first use into
+:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``, plus ``-fno-math-errno``
+so that ``sqrt`` compiles to one instruction; errno is never read): on first use into
 ``host/_build/host_<hash>.so``, the hash covering all ``csrc`` sources, the compiler and its
 flags, or into the user cache when ``host/`` is not writable. :func:`load` checks every
 struct's size against the library's ``*_size()``; each hot path checks the header constants
@@ -27,6 +28,7 @@ import ctypes
 from pathlib import Path
 
 from firmware_model._native import (
+    CFLAGS,
     NativeBuildError,
     NativeLibrary,
     bind,
@@ -88,11 +90,19 @@ TRACKER_POINTERS: tuple[str, ...] = (
     "bseen",
     "pend_valid",
     "camera_t",
+    "t_last",
+    "jump_t",
     "frames",
     "stale_frames",
     "robot_resets",
     "ball_outliers",
     "ball_resets",
+    "stale_measurements",
+    "bad_times",
+    "bad_positions",
+    "bad_orientations",
+    "clock_outliers",
+    "clock_jumps",
 )
 """The state pointers of ``tb_tracker``, in order."""
 
@@ -103,6 +113,7 @@ class TrackerStruct(ctypes.Structure):
     _fields_ = [
         ("n_fields", _i64),
         ("n_robots", _i64),
+        ("n_cameras", _i64),
         ("robot_r", _f64 * 2),
         ("robot_q", _f64 * 2),
         ("robot_init_rate_var", _f64 * 2),
@@ -119,7 +130,8 @@ class TrackerStruct(ctypes.Structure):
         ("ball_window", _f64),
         ("ball_max_speed", _f64),
         ("ball_max_ext", _f64),
-        ("tiny", _f64),
+        ("max_pos", _f64),
+        ("max_jump", _f64),
         *((name, _ptr) for name in TRACKER_POINTERS),
     ]
 
@@ -129,6 +141,8 @@ FRAME_FIELDS: tuple[str, ...] = (
     "fields",
     "t",
     "t_s",
+    "camera",
+    "camera_s",
     "present",
     "present_s",
     "ball_xy",
@@ -217,10 +231,11 @@ def _configure(lib: ctypes.CDLL) -> None:
         {
             "tb_update": (None, [_ptr, _ptr]),
             "tb_world": (None, [_ptr, _ptr]),
+            "tb_py_hypot": (_f64, [_f64, _f64]),
             "obs_constants": (None, [_ptr]),
             "obs_batch": (None, [_ptr, _i64, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr, _ptr]),
             "act_constants": (None, [_ptr]),
-            "act_rows": (_i64, [_ptr, _f64, _f64, _i32, _i64, _i64, _ptr, _ptr, _ptr, _ptr]),
+            "act_rows": (_i64, [_ptr, _f64, _f64, _i32, _i64, _i64, _ptr, _ptr, _ptr]),
         },
     )
     check_sizes(
@@ -243,6 +258,7 @@ HOST = NativeLibrary(
     configure=_configure,
     error=HostBuildError,
     what="the host's C hot paths",
+    cflags=(*CFLAGS, "-fno-math-errno"),  # sqrt inline; no result changes
 )
 """The host's library (every ``csrc/*.c``)."""
 

@@ -1,9 +1,10 @@
-"""The batched tracker against K scalar trackers fed the same frames, and its C backend
-against its NumPy backend."""
+"""The tracker over K fields: field k of a K-field tracker equals the one-field Tracker fed
+field k's frames as Detections, and the C backend equals the NumPy reference."""
 
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 import warnings
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ import pytest
 
 from host import _native
 from host.tracker import Tracker, TrackerConfig
-from host.tracker_batch import BatchTracker
+from host.tracker_batch import BatchTracker, py_hypot
 from host.world import BLUE, YELLOW, BatchWorldArrays, Detection
 
 
@@ -33,7 +34,7 @@ DT = 1.0 / 60.0
 LATENCY = 0.045
 IDS = np.array([0, 3, 1, 2], dtype=np.int64)
 TEAM = np.array([BLUE, BLUE, YELLOW, YELLOW], dtype=np.int8)
-RTOL, ATOL = 1e-9, 1e-12
+RTOL, ATOL = 0.0, 0.0  # field k equals the one-field tracker bit for bit
 
 
 @dataclass
@@ -171,7 +172,19 @@ def assert_field_matches(batch: BatchWorldArrays, k: int, tracker: Tracker, t: f
     assert not batch.robots[k, unseen].any()
 
 
-COUNTERS = ("frames", "stale_frames", "robot_resets", "ball_outliers", "ball_resets")
+COUNTERS = (
+    "frames",
+    "stale_frames",
+    "robot_resets",
+    "ball_outliers",
+    "ball_resets",
+    "stale_measurements",
+    "bad_times",
+    "bad_positions",
+    "bad_orientations",
+    "clock_outliers",
+    "clock_jumps",
+)
 
 
 def assert_counters_match(batch: BatchTracker, trackers: list[Tracker]) -> None:
@@ -188,7 +201,7 @@ def feed_scalar(trackers: list[Tracker], frame: Frame, fields: np.ndarray) -> No
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_matches_scalar_trackers_frame_by_frame(backend: str) -> None:
+def test_field_k_equals_a_one_field_tracker_frame_by_frame(backend: str) -> None:
     k_all = 5
     frames = make_stream(0, k_all, 200)
     batch = BatchTracker(None, k_all, IDS, TEAM, backend=backend)
@@ -370,10 +383,12 @@ EXACT_STATE = (
     "_bseen",
     "_pend_valid",
     "_camera_t",
+    "_t_last",
+    "_jump_t",
     *COUNTERS,
 )
 BALL_MEAN = ("_bx", "_by", "_bvx", "_bvy")
-BALL_RTOL, BALL_ATOL = 1e-12, 1e-12
+BALL_RTOL, BALL_ATOL = 0.0, 0.0  # bit for bit: the ball's speed is py_hypot in both
 
 
 def random_frames(rng: np.random.Generator, k_all: int, n_frames: int) -> list[dict]:
@@ -525,6 +540,54 @@ def test_c_matches_numpy_on_long_random_streams(config: TrackerConfig) -> None:
     assert (ref.ball_outliers > ref.ball_resets).any()
 
 
+def spoil(rng: np.random.Generator, args: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``args`` with bad input sprinkled in: non-finite and implausible positions, infinite
+    yaw, non-finite capture times, clock jumps both ways."""
+    out = {k: np.array(v, copy=True) for k, v in args.items()}
+    k_all, n = out["robot_seen"].shape
+    bad = (math.nan, math.inf, -math.inf, 1e6, -12.0)
+    pick = rng.random((k_all, n, 2)) < 0.01
+    out["robot_xy"][pick] = rng.choice(bad, pick.sum())
+    pick = rng.random((k_all, 2)) < 0.01
+    out["ball_xy"][pick] = rng.choice(bad, pick.sum())
+    pick = rng.random((k_all, n)) < 0.01
+    out["robot_yaw"][pick] = rng.choice((math.inf, -math.inf), pick.sum())
+    pick = rng.random(k_all) < 0.01
+    out["t_capture"][pick] = rng.choice((math.nan, math.inf, -math.inf), pick.sum())
+    pick = rng.random(k_all) < 0.01
+    out["t_capture"][pick] += rng.choice((1e15, -50.0, 3.0), pick.sum())
+    return out
+
+
+@needs_c
+@pytest.mark.parametrize("n_cameras", [1, 3])
+def test_c_matches_numpy_on_bad_input_and_several_cameras(n_cameras: int) -> None:
+    k_all = 6
+    rng = np.random.default_rng(21 + n_cameras)
+    frames = random_frames(rng, k_all, 900)
+    c = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="c", n_cameras=n_cameras)
+    ref = BatchTracker(None, k_all, ROWS_IDS, ROWS_TEAM, backend="numpy", n_cameras=n_cameras)
+    for frame in frames:
+        args = spoil(rng, frame["args"])
+        camera = rng.integers(0, n_cameras, k_all)
+        if n_cameras > 1:  # a lagging camera's frames: older than the other's
+            args["t_capture"] = args["t_capture"] - np.where(camera == 1, 0.01, 0.0)
+        fields = None if rng.random() < 0.7 else rng.permutation(k_all)[: rng.integers(1, k_all)]
+        cam = camera if fields is None else camera[fields]
+        with np.errstate(all="ignore"):
+            c.update(**take(args, fields), fields=fields, camera=cam)
+        ref.update(**take(args, fields), fields=fields, camera=cam)
+        assert_same_state(c, ref)
+        w = c.world_arrays(frame["t_query"])
+        assert_same_world(w, ref.world_arrays(frame["t_query"]))
+        assert np.isfinite(w.robots).all() and np.isfinite(w.ball).all()
+    for name in ("bad_times", "bad_positions", "bad_orientations", "clock_outliers"):
+        assert ref.__dict__[name].sum() > 0, name
+    assert (ref.stale_measurements.sum() > 0) == (n_cameras > 1)
+    with pytest.raises(ValueError, match="camera"):
+        c.update(**frames[0]["args"], camera=np.full(k_all, n_cameras))
+
+
 @needs_c
 def test_c_reads_strided_and_converted_inputs() -> None:
     """Views, negative strides, broadcast rows and non-float64 inputs give what contiguous
@@ -644,3 +707,20 @@ def test_unpickling_where_c_does_not_build(monkeypatch: pytest.MonkeyPatch) -> N
         moved.update(**frame["args"])
         assert_same_world(moved.world_arrays(frame["t_query"]), auto.world_arrays(frame["t_query"]))
     assert_same_state(moved, auto)
+
+
+def test_py_hypot_is_math_hypot_bit_for_bit() -> None:
+    """The ball's speed: CPython's math.hypot in NumPy and in C, over normal, huge,
+    subnormal and special inputs (the platform's hypot differs in the last bit at times)."""
+    rng = np.random.default_rng(31)
+    specials = [0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, 1.0, 1e-310, 1e300]
+    x = np.concatenate([rng.normal(0, s, 20000) for s in (1e-3, 1.0, 20.0, 1e-300, 1e-310)])
+    y = x[::-1] * rng.choice([1.0, 0.5, 1e-8, 0.0], x.shape)
+    x = np.concatenate([x, np.repeat(specials, len(specials))])
+    y = np.concatenate([y, np.tile(specials, len(specials))])
+    ref = np.array([math.hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    np.testing.assert_array_equal(py_hypot(x, y).view(np.uint64), ref.view(np.uint64))
+    if C_OK:
+        lib = _native.load()
+        got = np.array([lib.tb_py_hypot(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+        np.testing.assert_array_equal(got.view(np.uint64), ref.view(np.uint64))
