@@ -37,6 +37,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Any
 
+from classical.field import BallConfig
+from firmware_model.config import FRAME_RATE_HZ
+
 _TIME_EPS = 1e-9
 _TWO_PI = 2.0 * math.pi
 
@@ -46,8 +49,8 @@ class VisionConfig:
     """Parameters of the simulated vision.
 
     Attributes:
-        frame_rate_hz: camera rate (SSL-Vision cameras run at 60 Hz or more; the paper's
-            loop runs at 60 Hz).
+        frame_rate_hz: camera rate (SSL-Vision cameras run at 60 Hz or more; default the
+            paper's 60 Hz command loop, ``firmware_model.config.FRAME_RATE_HZ``).
         ball_sigma_m: standard deviation of the ball position noise, per axis.
         robot_sigma_m: standard deviation of the robot position noise, per axis.
         yaw_sigma_rad: standard deviation of the robot yaw noise.
@@ -58,11 +61,11 @@ class VisionConfig:
         camera_height_m: camera height above the field.
         camera_xy_m: camera position over the field (default: above the centre).
         ball_plane_height_m: height of the plane SSL-Vision projects ball blobs onto, the
-            centre of a resting ball (21.5 mm, half the 43 mm ball diameter).
+            centre of a resting ball (default ``BallConfig().radius_m``, 21.5 mm).
         camera_id: ``camera_id`` written on the frames.
     """
 
-    frame_rate_hz: float = 60.0
+    frame_rate_hz: float = float(FRAME_RATE_HZ)
     ball_sigma_m: float = 0.0010
     robot_sigma_m: float = 0.0013
     yaw_sigma_rad: float = 0.01
@@ -72,7 +75,7 @@ class VisionConfig:
     robot_miss_probability: float = 0.0
     camera_height_m: float = 4.0
     camera_xy_m: tuple[float, float] = (0.0, 0.0)
-    ball_plane_height_m: float = 0.0215
+    ball_plane_height_m: float = BallConfig().radius_m
     camera_id: int = 0
 
     def __post_init__(self) -> None:
