@@ -100,10 +100,15 @@ def test_kicktable_writes_grid(tmp_path):
     assert grid["1"]["0"]["episodes"] == 2
 
 
-def test_skill_tables_refuse_bad_arguments():
-    with pytest.raises(ValueError, match="--episodes"):
-        main(["table4", "--episodes", "0", "--no-progress"])
-    with pytest.raises(ValueError, match="--episodes"):
-        main(["kicktable", "--episodes", "0", "--no-progress"])
-    with pytest.raises(ValueError, match=r"ball_speed=-1.0 .*\[0, 6.5\] m/s"):
-        main(["kicktable", "--speeds", "-1", "--angles", "0", "--episodes", "1", "--no-progress"])
+def test_skill_tables_refuse_bad_arguments(capsys):
+    """Out-of-range arguments are argparse errors (status 2) naming the argument, its value
+    and, for a physical quantity, its range (test_cli_validation.py checks every command)."""
+    for argv, shown in (
+        (["table4", "--episodes", "0"], "--episodes: 0 is not a whole number >= 1"),
+        (["kicktable", "--episodes", "0"], "--episodes: 0 is not a whole number >= 1"),
+        (["kicktable", "--speeds", "-1", "--angles", "0"], "--speeds: -1.0 is not in [0, 6.5] m/s"),
+    ):
+        with pytest.raises(SystemExit) as info:
+            main([*argv, "--no-progress"])
+        assert info.value.code == 2
+        assert f"error: argument {shown}" in capsys.readouterr().err

@@ -404,15 +404,15 @@ def episode(skill, rotation_deg: float, start_mm: float, seed: int) -> dict:
     )
     env.reset(seed=seed)
     core = env.unwrapped.core
-    ball0 = core.true_state().ball[:2].copy()
+    ball0 = core.true_state().field(0).ball[:2].copy()
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     info: dict = {}
     # largest distance from the resting ball, up to the frame before the kick
-    stray = float(np.hypot(*(core.true_state().robots[0, :2] - ball0)))
+    stray = float(np.hypot(*(core.true_state().field(0).robots[0, :2] - ball0)))
     for _ in range(env.unwrapped.max_frames):
         _, _, terminated, truncated, info = env.step(zero)
         if not info["kicked"]:
-            stray = max(stray, float(np.hypot(*(core.true_state().robots[0, :2] - ball0))))
+            stray = max(stray, float(np.hypot(*(core.true_state().field(0).robots[0, :2] - ball0))))
         if terminated or truncated:
             break
     env.close()

@@ -8,7 +8,6 @@ as a literal with its source, so that a change to a default must change this fil
 
 from __future__ import annotations
 
-import inspect
 import math
 
 import gymnasium as gym
@@ -145,22 +144,21 @@ def test_approach_and_compensator_defaults() -> None:
     assert (c.correction_gain, c.correction_lag_frames) == (pytest.approx(0.05), 4)
 
 
-def env_defaults(env_id: str) -> dict[str, object]:
-    """The keyword defaults of a registered env's constructor."""
+def env_defaults(env_id: str) -> object:
+    """The default task config of a registered env (its keyword defaults)."""
     env = gym.make(env_id)
     try:
-        sig = inspect.signature(type(env.unwrapped).__init__)
+        return env.unwrapped.config
     finally:
         env.close()
-    return {k: p.default for k, p in sig.parameters.items()}
 
 
 def test_table_4_starts_of_the_circle_pass_env() -> None:
     d = env_defaults("RoboDragons/CirclePass-v0")
-    assert tuple(d["rotation_deg"]) == (130.0, 160.0)  # Table 4's rotation angles
-    assert tuple(d["start_distance_mm"]) == (119.0, 189.0)  # Table 4's start distances
+    assert tuple(d.rotation_deg) == (130.0, 160.0)  # Table 4's rotation angles
+    assert tuple(d.start_distance_mm) == (119.0, 189.0)  # Table 4's start distances
 
 
 def test_dynamic_kick_env_success_cone() -> None:
     d = env_defaults("RoboDragons/DynamicKick-v0")
-    assert d["success_angle_rad"] == pytest.approx(0.1)  # stated: the kick within 0.1 rad
+    assert d.success_angle_rad == pytest.approx(0.1)  # stated: the kick within 0.1 rad

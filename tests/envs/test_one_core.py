@@ -1,10 +1,12 @@
 """envs.core.Core: the one core over K >= 1 fields, its two backends and its touches.
 
-What the SimCore tests (test_core.py, test_frame_loop.py, test_vision.py) check of the
-scalar core is checked here of Core: the Python reference backend equals the C backend bit
-for bit (K = 1 and K = 3, noisy and quiet, randomised rebuilds, subset resets), a field
-equals the scalar core's episode with nothing random, the Python backend runs where the C
-library cannot be built, and the frame loop records the ball-robot touches itself.
+Field ``i`` of K equals a one-field core's episode with nothing random (a mid-run reset of
+one field included); the Python reference backend equals the C backend bit for bit (K = 1
+and K = 3, noisy and quiet, randomised rebuilds, subset resets); the radio's loss and bit
+errors reach the firmware; randomisation is per field; the Python backend runs where the C
+library cannot be built; bad input raises; and the frame loop records the ball-robot
+touches itself. The frame loop's physics on one field: test_core_frame.py and
+test_core_physics.py.
 """
 
 from __future__ import annotations
@@ -135,6 +137,123 @@ def test_bad_backend_and_n_fields() -> None:
     with pytest.raises(ValueError, match="n_fields"):
         Core(SimConfig(), 0)
     assert Core(SimConfig()).n_fields == 1  # one field by default
+
+
+def test_bad_input() -> None:
+    core = Core(SimConfig(), 2, np.random.default_rng(0))
+    rows = np.zeros((2, 1, 8), np.int32)
+    with pytest.raises(RuntimeError, match="never reset"):
+        core.step(rows)
+    poses, balls, vels = _layout(np.random.default_rng(1), 2, 1)
+    with pytest.raises(ValueError, match="distinct"):
+        core.reset([0, 0], poses, balls, vels)
+    with pytest.raises(ValueError, match="distinct"):
+        core.reset([0, 2], poses, balls, vels)
+    bad = poses.copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="robot_poses"):
+        core.reset([0, 1], bad, balls, vels)
+    core.reset([0, 1], poses, balls, vels)
+    with pytest.raises(ValueError, match="shape"):
+        core.step(np.zeros((2, 2, 8), np.int32))
+
+
+@pytest.mark.parametrize(("n_blue", "n_yellow"), [(1, 0), (2, 2)])
+def test_field_i_of_k_equals_a_one_field_core_when_nothing_is_random(n_blue, n_yellow) -> None:
+    """Three fields side by side against three one-field cores with the same starts and
+    commands: the same truth, tracker world and kicks every frame, bit for bit, through a
+    mid-run reset of one field (which matches a fresh one-field episode)."""
+    cfg = SimConfig(n_blue=n_blue, n_yellow=n_yellow, **QUIET)
+    k, n = 3, n_blue + n_yellow
+    rng = np.random.default_rng(4)
+    batch = Core(cfg, k, np.random.default_rng(0))
+    poses, balls, vels = _layout(rng, k, n)
+    batch.reset(range(k), poses, balls, vels)
+    cores = [Core(cfg, 1, np.random.default_rng(i)) for i in range(k)]
+    for i, core in enumerate(cores):
+        core.reset([0], poses[i : i + 1], balls[i : i + 1], vels[i : i + 1])
+    kicks = touches = 0
+    for frame in range(240):
+        acts = _toward_ball(batch.true_state(), rng)
+        batch.step(actions_to_command_rows(acts, batch.robot_ids, ActionConfig()))
+        for i, core in enumerate(cores):
+            core.step(actions_to_command_rows(acts[i : i + 1], core.robot_ids, ActionConfig()))
+        if frame == 120:  # a mid-run reset of one field matches a fresh one-field episode
+            p, b, v = _layout(rng, 1, n)
+            batch.reset([1], p, b, v)
+            cores[1].reset([0], p, b, v)
+        mine, mine_truth = batch.world_state(), batch.true_state()
+        for i, core in enumerate(cores):
+            ref, ref_truth = core.world_state(), core.true_state()
+            np.testing.assert_array_equal(mine_truth.robots[i], ref_truth.robots[0])
+            np.testing.assert_array_equal(mine_truth.ball[i], ref_truth.ball[0])
+            np.testing.assert_array_equal(mine.robots[i], ref.robots[0])
+            np.testing.assert_array_equal(mine.ball[i], ref.ball[0])
+            assert mine.ball_visible[i] == ref.ball_visible[0]
+            np.testing.assert_array_equal(batch.touches[i], core.touches[0])
+            assert batch.touch_order[i] == core.touch_order[0]
+            assert batch.last_touch[i] == core.last_touch[0]
+            assert batch.t[i] == core.t[0] and batch.frame[i] == core.frame[0]
+            if frame == 120 and i == 1:
+                continue  # the warm-up's kicks (none) replaced the step's
+            ev = [(r, t, s, c) for f, r, t, s, c in batch.kicks if f == i]
+            assert ev == [(r, t, s, c) for _, r, t, s, c in core.kicks]
+            kicks += len(ev)
+            touches += int(core.touches.any())
+    assert kicks > 0 and touches > 20
+    assert batch.warnings() == {}
+
+
+def test_radio_loss_and_bit_errors_reach_the_firmware() -> None:
+    cfg = SimConfig(n_blue=2, n_yellow=1, radio=radio_preset("noisy"))
+    k = 8
+    core = Core(cfg, k, np.random.default_rng(1))
+    poses = np.zeros((k, 3, 3))
+    poses[..., 0] = -3.0  # in a column, facing +x, clear of each other and the walls
+    poses[..., 1] = [-1.0, 0.0, 1.0]
+    core.reset(range(k), poses, np.tile([3.0, 2.5], (k, 1)))
+    acts = np.zeros((k, 3, 6))
+    acts[..., 0] = 0.25  # forward at 1 m/s
+    rows = actions_to_command_rows(acts, core.robot_ids, ActionConfig())
+    for _ in range(90):
+        core.step(rows)
+    sent = core.radio.sent.sum()
+    lost = core.radio.lost.sum()
+    assert 0.01 < lost / sent < 0.06  # 3 % loss
+    assert core.radio.bits_flipped.sum() > 0
+    decoded = sum(d.accepted + d.corrected for ds in core.decoders for d in ds)
+    assert decoded > 0  # corrupted frames took the real decoder
+    # the robots keep driving through the loss and the corrupted frames
+    speeds = np.hypot(*core.true_state().robots[..., 3:5].transpose(2, 0, 1))
+    np.testing.assert_allclose(speeds, 1.0, atol=0.05)
+
+
+def test_randomisation_per_field_and_needs_generators() -> None:
+    cfg = SimConfig(randomization=RandomizationConfig.typical())
+    core = Core(cfg, 3, np.random.default_rng(0))
+    poses, balls, vels = _layout(np.random.default_rng(1), 3, 1)
+    with pytest.raises(ValueError, match="rngs"):
+        core.reset(range(3), poses, balls, vels)
+    core.reset(range(3), poses, balls, vels, rngs=[np.random.default_rng(s) for s in range(3)])
+    masses = {core.field_config(i).robot.geometry.mass_kg for i in range(3)}
+    assert len(masses) == 3
+    delays = core.vision.field_params()["total_delay_s"]
+    assert len(set(np.round(delays, 9).tolist())) == 3
+    core.step(np.tile(np.array([1, 0, 0, 0, 0, 0, 0, 0], np.int32), (3, 1, 1)))
+
+
+def test_same_seed_same_run() -> None:
+    out = []
+    for _ in range(2):
+        core = Core(SimConfig(n_blue=2), 4, np.random.default_rng(5))
+        poses, balls, vels = _layout(np.random.default_rng(6), 4, 2)
+        core.reset(range(4), poses, balls, vels)
+        rng = np.random.default_rng(7)
+        for _ in range(50):
+            acts = rng.uniform(-1, 1, (4, 2, 6))
+            core.step(actions_to_command_rows(acts, core.robot_ids, ActionConfig()))
+        out.append(core.world_state().robots)
+    np.testing.assert_array_equal(out[0], out[1])
 
 
 @pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])

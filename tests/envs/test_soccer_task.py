@@ -158,5 +158,3 @@ def test_bad_actions_name_the_agent() -> None:
         e.step({**zeros, "blue_0": None})
     e.step(zeros)  # nothing was stepped by the refused calls
     assert e.core.frame[0] == 1 and math.isfinite(e.core.t[0])
-
-

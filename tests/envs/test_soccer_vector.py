@@ -13,8 +13,8 @@ from gymnasium.vector import AutoresetMode
 
 from envs.core import RandomizationConfig, SimConfig
 from envs.field_config import FieldConfig
-from envs.soccer_vector import SoccerVectorEnv
 from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, parallel_env
+from envs.views.soccer import SoccerVectorEnv
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig, radio_preset
 from tests.native import require_frame_library

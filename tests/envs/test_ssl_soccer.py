@@ -10,9 +10,9 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from envs import scenarios as S
-from envs.common import stand_still
 from envs.core import SimConfig
 from envs.field_config import FieldConfig
+from envs.priors import stand_still
 from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, env, parallel_env
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig
@@ -287,8 +287,8 @@ def test_goal_restarts_at_kickoff_when_asked() -> None:
 
 @pytest.mark.parametrize("backend", ["python", "auto"])
 def test_ball_kicked_over_the_touch_line_is_a_throw_in_for_the_opponents(backend) -> None:
-    """blue_1 kicks the ball over the +y touch line: the last toucher comes from MuJoCo's
-    contacts / kick events (per physics step with the Python loop, per frame otherwise)."""
+    """blue_1 kicks the ball over the +y touch line: the last toucher comes from the frame
+    loop's touches (ball-robot contacts and kicks, per physics step, in both backends)."""
     e = parallel_env("open_play", n_blue=3, n_yellow=3, backend=backend)
     e.reset(seed=2)
     x0, y0 = 1.0, HW - 0.4
