@@ -15,7 +15,7 @@ import imageio.v2 as iio
 import numpy as np
 import pytest
 
-from envs.core import SimConfig, SimCore
+from envs.core import Core, SimConfig
 from envs.render import COLORS, render_topdown, topdown_projection, write_video
 
 POSES = np.array(
@@ -30,14 +30,29 @@ BALL = (0.5, -0.8)
 REPO = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def core() -> SimCore:
-    c = SimCore(SimConfig(n_blue=2, n_yellow=2))
-    c.reset(np.random.default_rng(0), POSES, BALL)
+def one_field(config: SimConfig | None = None) -> Core:
+    """A one-field core (rc2021 noise unless ``config``) reset to POSES and BALL."""
+    c = Core(config or SimConfig(n_blue=2, n_yellow=2), 1, np.random.default_rng(0))
+    c.reset([0], POSES[None], np.array([BALL]))
     return c
 
 
-def pixel(img: np.ndarray, core: SimCore, x: float, y: float, width: int = 640) -> tuple:
+@pytest.fixture
+def core() -> Core:
+    return one_field()
+
+
+def truth(core: Core):
+    """Field 0's ground truth (WorldArrays)."""
+    return core.true_state().field(0)
+
+
+def estimate(core: Core):
+    """Field 0's tracker estimate (WorldArrays)."""
+    return core.world_state().field(0)
+
+
+def pixel(img: np.ndarray, core: Core, x: float, y: float, width: int = 640) -> tuple:
     row, col = topdown_projection(core, width, img.shape[0]).to_pixel(x, y)
     return tuple(int(v) for v in img[int(row), int(col)])
 
@@ -51,7 +66,7 @@ def count(img: np.ndarray, name: str) -> int:
 
 def test_shape_dtype_and_aspect(core):
     img = render_topdown(core)
-    f = core.world.field_config
+    f = core.fields[0].world.field_config
     ex, ey = f.wall_inner_x_m + f.wall_thickness_m, f.wall_inner_y_m + f.wall_thickness_m
     assert img.dtype == np.uint8 and img.shape[1:] == (640, 3)
     assert img.shape[0] % 2 == 0 and abs(img.shape[0] - 640 * ey / ex) <= 1.0
@@ -63,18 +78,18 @@ def test_shape_dtype_and_aspect(core):
 
 def test_robots_in_team_colours_at_their_centres(core):
     img = render_topdown(core)
-    truth = core.true_state().robots
+    robots = truth(core).robots
     for k, team in enumerate(["blue", "blue", "yellow", "yellow"]):
-        assert pixel(img, core, truth[k, 0], truth[k, 1]) == COLORS[team], k
+        assert pixel(img, core, robots[k, 0], robots[k, 1]) == COLORS[team], k
     # and not beside them
-    assert pixel(img, core, truth[0, 0], truth[0, 1] + 0.3) == COLORS["field"]
+    assert pixel(img, core, robots[0, 0], robots[0, 1] + 0.3) == COLORS["field"]
 
 
 def test_flat_front_and_heading_mark(core):
     width = 1280
     img = render_topdown(core, width)
     g = core.config.robot.geometry
-    x, y, yaw = core.true_state().robots[1, :3]  # blue 1 faces +y
+    x, y, yaw = truth(core).robots[1, :3]  # blue 1 faces +y
     ux, uy = math.cos(yaw), math.sin(yaw)
 
     def at(d: float) -> tuple:
@@ -87,10 +102,11 @@ def test_flat_front_and_heading_mark(core):
 
 def test_ball_orange_and_larger_in_the_air(core):
     img = render_topdown(core)
-    bx, by, _ = core.true_state().ball[:3]
+    bx, by, _ = truth(core).ball[:3]
     assert pixel(img, core, bx, by) == COLORS["ball"]
     on_ground = count(img, "ball")
-    core.world.ball_qpos(core.data)[2] = 0.4
+    f = core.fields[0]
+    f.world.ball_qpos(f.data)[2] = 0.4
     in_air = render_topdown(core)
     assert count(in_air, "ball") > 2 * on_ground
     assert count(in_air, "ball_outline") > 0
@@ -98,7 +114,7 @@ def test_ball_orange_and_larger_in_the_air(core):
 
 def test_field_lines_white_at_known_pixels(core):
     img = render_topdown(core)
-    f = core.world.field_config
+    f = core.fields[0].world.field_config
     hl, hw, c = f.half_length_m, f.half_width_m, 0.5 * f.line_width_m
     r, s = f.defense_radius_m - c, 0.5 * f.defense_stretch_m
     white = {
@@ -126,7 +142,8 @@ def test_field_lines_white_at_known_pixels(core):
 
 def test_image_follows_a_moving_robot(core):
     before = render_topdown(core)
-    q = core.world.robot_qpos(core.data)
+    f = core.fields[0]
+    q = f.world.robot_qpos(f.data)
     x, y = q[0, 0], q[0, 1]
     q[0, :2] = (x + 0.8, y - 0.4)
     after = render_topdown(core)
@@ -158,7 +175,7 @@ def test_robot_ids_drawn(core):
 
 
 def test_tracker_overlay_rings(core):
-    world = core.world_state()
+    world = estimate(core)
     plain = render_topdown(core)
     assert count(plain, "estimate_blue") == count(plain, "estimate_ball") == 0
     shifted = dataclasses.replace(world, robots=world.robots.copy(), ball=world.ball.copy())
@@ -170,12 +187,12 @@ def test_tracker_overlay_rings(core):
     assert pixel(img, core, x - g.radius_m, y) == COLORS["estimate_blue"]  # ring, left side
     assert pixel(img, core, x, y) == COLORS["field"]  # hollow
     assert count(img, "estimate_yellow") > 0 and count(img, "estimate_ball") > 0
-    assert pixel(img, core, *core.true_state().robots[0, :2]) == COLORS["blue"]  # truth kept
+    assert pixel(img, core, *truth(core).robots[0, :2]) == COLORS["blue"]  # truth kept
 
 
 def test_tracker_estimate_drawn_filled(core):
     img = render_topdown(core, ground_truth=False)
-    est = core.world_state()
+    est = estimate(core)
     for k, team in enumerate(["blue", "blue", "yellow", "yellow"]):
         assert pixel(img, core, *est.robots[k, :2]) == COLORS[team]
 
@@ -196,16 +213,17 @@ _CAMERA_SCRIPT = textwrap.dedent(
     """
     import mujoco
     import numpy as np
-    from envs.core import SimConfig, SimCore
+    from envs.core import Core, SimConfig
     from envs.render import CameraRenderer
 
-    core = SimCore(SimConfig(n_blue=2, n_yellow=2))
-    core.reset(np.random.default_rng(0), {poses}, {ball})
+    core = Core(SimConfig(n_blue=2, n_yellow=2), 1, np.random.default_rng(0))
+    core.reset([0], np.array([{poses}]), np.array([{ball}]))
+    f = core.fields[0]
     for camera in ("overview", "top"):
         with CameraRenderer(core, 160, 120, camera=camera) as cam:
             a = cam.render()
-            core.world.robot_qpos(core.data)[0, :2] += (1.0, 0.5)
-            mujoco.mj_forward(core.model, core.data)  # the scene reads xpos, not qpos
+            f.world.robot_qpos(f.data)[0, :2] += (1.0, 0.5)
+            mujoco.mj_forward(f.model, f.data)  # the scene reads xpos, not qpos
             b = cam.render()
         assert a.shape == (120, 160, 3) and a.dtype == np.uint8, a.shape
         assert a.std() > 5.0, a.std()
@@ -253,10 +271,10 @@ def test_camera_renders_the_scene():
 def test_camera_without_gl_context_says_set_mujoco_gl_egl():
     script = textwrap.dedent(
         """
-        from envs.core import SimCore
+        from envs.core import Core
         from envs.render import CameraRenderer
         try:
-            CameraRenderer(SimCore())
+            CameraRenderer(Core())
         except RuntimeError as err:
             print("RAISED", err)
         else:
@@ -373,10 +391,9 @@ def test_cli_render_registered_env(env_id, policy, tmp_path, capsys):
 # ---------------------------------------------------------------------------- Core fields
 
 
-def test_core_field_drawn_as_the_scalar_core():
-    """Field 1 of a two-field Core draws as a SimCore in the same (noiseless) episode, with
-    its own estimate overlaid (the batched world_state is cut to the field)."""
-    from envs.core import Core
+def test_field_i_of_a_core_draws_as_a_one_field_core():
+    """Field 1 of a two-field Core draws as a one-field Core in the same (noiseless)
+    episode, with its own estimate overlaid (the batched world_state is cut to the field)."""
     from envs.vision import VisionConfig
     from firmware_model.config import radio_preset
 
@@ -387,8 +404,7 @@ def test_core_field_drawn_as_the_scalar_core():
     other = POSES.copy()
     other[:, 0] *= -1.0
     batch.reset([0, 1], np.stack([other, POSES]), np.array([[0.0, 0.0], BALL]))
-    single = SimCore(cfg)
-    single.reset(np.random.default_rng(0), POSES, BALL)
+    single = one_field(cfg)
     img = render_topdown(batch, field=1, world=batch.world_state())
     ref = render_topdown(single, world=single.world_state())
     np.testing.assert_array_equal(img, ref)

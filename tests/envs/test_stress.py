@@ -7,20 +7,22 @@ import dataclasses
 import numpy as np
 import pytest
 
-from envs.common import go_to_ball
-from envs.core import SimConfig, SimCore
-from envs.skills import DynamicKickEnv
+from envs.core import Core, SimConfig
+from envs.priors import go_to_ball
+from envs.views.skill import DynamicKickEnv
 from firmware_model.packet import RobotCommand
+from host.action import command_to_row
 
 
-def inside(core: SimCore) -> bool:
+def inside(core: Core) -> bool:
+    """Every robot and ball of every field inside the walls, the ball below their top."""
     f = core.config.field
     truth = core.true_state()
-    xy = np.vstack([truth.robots[:, :2], truth.ball[None, :2]])
+    xy = np.concatenate([truth.robots[..., :2], truth.ball[:, None, :2]], axis=1)
     return bool(
-        np.all(np.abs(xy[:, 0]) < f.wall_inner_x_m + 1e-3)
-        and np.all(np.abs(xy[:, 1]) < f.wall_inner_y_m + 1e-3)
-        and -1e-3 < truth.ball[2] < f.wall_collision_height_m
+        np.all(np.abs(xy[..., 0]) < f.wall_inner_x_m + 1e-3)
+        and np.all(np.abs(xy[..., 1]) < f.wall_inner_y_m + 1e-3)
+        and np.all((-1e-3 < truth.ball[:, 2]) & (truth.ball[:, 2] < f.wall_collision_height_m))
     )
 
 
@@ -44,14 +46,14 @@ def test_1e5_random_steps_of_the_skill_env():
 
 
 def test_6v6_random_commands_with_kicks_chips_and_dribbling():
-    core = SimCore(SimConfig(n_blue=6, n_yellow=6))
+    core = Core(SimConfig(n_blue=6, n_yellow=6), 1, np.random.default_rng(1))
     rng = np.random.default_rng(1)
     poses = np.column_stack(
         [rng.uniform(-4, 4, 12), rng.uniform(-2.5, 2.5, 12), rng.uniform(-3, 3, 12)]
     )
-    core.reset(rng, poses, (0.0, 0.0), (2.0, 1.0))
+    core.reset([0], poses[None], np.zeros((1, 2)), np.array([[2.0, 1.0, 0.0]]))
     kicks = 0
-    world = core.world_state()
+    world = core.world_state().field(0)
     for frame in range(3000):  # 3 * 10^4 physics steps
         if frame % 20 == 0:
             cmds = [
@@ -71,7 +73,8 @@ def test_6v6_random_commands_with_kicks_chips_and_dribbling():
         for k in range(3):
             chase = go_to_ball(world, k)
             cmds[k] = dataclasses.replace(chase, kick_power=200, kick_mode=4 | (2 * (k == 1)))
-        world = core.step(cmds)
+        core.step(np.array([[command_to_row(c) for c in cmds]], dtype=np.int32))
+        world = core.world_state().field(0)
         kicks += len(core.kicks)
         assert np.all(np.isfinite(world.robots)) and np.all(np.isfinite(world.ball))
         assert inside(core), frame

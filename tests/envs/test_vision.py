@@ -1,4 +1,9 @@
-"""The simulated SSL-Vision camera."""
+"""The simulated SSL-Vision camera (:class:`envs.vision_batch.BatchVision`) on one field:
+noise statistics, yaw wrap, exact delays, the 60 Hz cadence, misses, seeding, the
+projection of a ball in the air, and the wire format into the host tracker.
+
+Every check runs on both backends (C and NumPy); test_vision_batch.py checks K fields,
+subsets, the ring buffer and C == NumPy bit for bit."""
 
 from __future__ import annotations
 
@@ -7,9 +12,11 @@ import math
 import numpy as np
 import pytest
 
-from envs.vision import VisionConfig, VisionModel
+from envs.vision import VisionConfig
+from envs.vision_batch import BatchVision, VisionFrames
 from host.tracker import Tracker
 from host.vision_io import detection_to_wrapper, wrapper_to_detection
+from host.world import Detection
 
 DT = 1.0 / 60.0
 N_ROBOTS = 12
@@ -17,18 +24,55 @@ IDS = np.r_[np.arange(6), np.arange(6)]
 TEAM = np.r_[np.zeros(6, dtype=np.int64), np.ones(6, dtype=np.int64)]
 POS = np.column_stack((np.linspace(-4.0, 4.0, N_ROBOTS), np.linspace(-2.5, 2.5, N_ROBOTS)))
 YAW = np.linspace(-3.0, 3.1, N_ROBOTS)
-BALL = np.array([0.4, -0.7, 0.0215])
+POSE = np.column_stack((POS, YAW))[None]  # (1, n, 3): one field
+BALL = np.array([[0.4, -0.7, 0.0215]])
 
 
-def run(model: VisionModel, frames: int) -> list:
-    """Observe a static scene for ``frames`` frames; poll after each; return everything."""
+@pytest.fixture(params=["numpy", "c"])
+def backend(request: pytest.FixtureRequest) -> str:
+    return request.param
+
+
+def camera(cfg: VisionConfig, seed: int, backend: str, n: int = N_ROBOTS) -> BatchVision:
+    """One field's camera."""
+    return BatchVision(cfg, 1, n, np.random.default_rng(seed), backend=backend)
+
+
+def run(model: BatchVision, frames: int) -> list[VisionFrames]:
+    """Observe the static scene for ``frames`` frames, poll after each; every frame (copies)."""
     out = []
     for k in range(frames):
         t = k * DT
-        model.observe(t, BALL, POS, YAW, IDS, TEAM)
-        out.extend(model.poll(t))
-    out.extend(model.poll(1e9))
+        model.observe(t, BALL, POSE)
+        out.extend(fr.copy() for fr in model.poll(t))
+    out.extend(fr.copy() for fr in model.poll(1e9))
+    assert all(fr.present[0] for fr in out)
     return out
+
+
+def stack(frames: list[VisionFrames], name: str) -> np.ndarray:
+    """Field 0's ``name`` over the frames, (frames, ...)."""
+    return np.stack([getattr(fr, name)[0] for fr in frames])
+
+
+def to_detection(fr: VisionFrames, row: int = 0) -> Detection:
+    """The field's frame as the host's Detection (what SSL-Vision sends): seen robots by
+    team, no ball when it was missed."""
+    seen = fr.robot_seen[row]
+    blue, yellow = seen & (TEAM == 0), seen & (TEAM == 1)
+    return Detection(
+        t_capture=float(fr.t_capture[row]),
+        t_sent=float(fr.t_sent[row]),
+        ball_xy=fr.ball_xy[row].copy() if fr.ball_seen[row] else None,
+        blue_ids=IDS[blue],
+        blue_xy=fr.robot_xy[row][blue],
+        blue_yaw=fr.robot_yaw[row][blue],
+        yellow_ids=IDS[yellow],
+        yellow_xy=fr.robot_xy[row][yellow],
+        yellow_yaw=fr.robot_yaw[row][yellow],
+        frame_number=int(fr.frame_number[row]),
+        t_received=float(fr.t_received[row]),
+    )
 
 
 def test_rc2021_is_the_default_preset() -> None:
@@ -41,17 +85,17 @@ def test_rc2021_is_the_default_preset() -> None:
     assert VisionConfig.rc2021(robot_miss_probability=0.02).robot_miss_probability == 0.02
 
 
-def test_noise_statistics_match_config() -> None:
+def test_noise_statistics_match_config(backend: str) -> None:
     cfg = VisionConfig.rc2021()
-    dets = run(VisionModel(cfg, np.random.default_rng(0)), 3000)
-    assert len(dets) == 3000
-    balls = np.array([d.ball_xy for d in dets if d.ball_xy is not None])
-    blue = np.stack([d.blue_xy for d in dets])  # (frames, 6, 2)
-    yellow = np.stack([d.yellow_xy for d in dets])
-    yaws = np.stack([np.r_[d.blue_yaw, d.yellow_yaw] for d in dets])
+    frames = run(camera(cfg, 0, backend), 3000)
+    assert len(frames) == 3000
+    ball_seen = stack(frames, "ball_seen")
+    balls = stack(frames, "ball_xy")[ball_seen]
+    robots = stack(frames, "robot_xy")  # (frames, 12, 2)
+    yaws = stack(frames, "robot_yaw")
 
-    ball_err = balls - BALL[:2]
-    robot_err = np.concatenate((blue - POS[:6], yellow - POS[6:]), axis=1)
+    ball_err = balls - BALL[0, :2]
+    robot_err = robots - POS
     yaw_err = np.mod(yaws - YAW + math.pi, 2 * math.pi) - math.pi
     for err, sigma in (
         (ball_err[:, 0], cfg.ball_sigma_m),
@@ -63,49 +107,50 @@ def test_noise_statistics_match_config() -> None:
         assert np.std(err) == pytest.approx(sigma, rel=0.10)
         assert abs(np.mean(err)) < 0.1 * sigma  # unbiased
     # Noise is independent across robots and axes.
-    flat = robot_err.reshape(len(dets), -1)
+    flat = robot_err.reshape(len(frames), -1)
     corr = np.corrcoef(flat.T)
     assert np.abs(corr - np.eye(corr.shape[0])).max() < 0.1
 
 
-def test_yaw_is_wrapped() -> None:
-    yaw = np.full(N_ROBOTS, math.pi - 0.001)  # noise pushes half of them over +pi
-    model = VisionModel(VisionConfig.rc2021(), np.random.default_rng(1))
+def test_yaw_is_wrapped(backend: str) -> None:
+    pose = POSE.copy()
+    pose[..., 2] = math.pi - 0.001  # noise pushes half of them over +pi
+    model = camera(VisionConfig.rc2021(), 1, backend)
     seen = []
     for k in range(200):
-        model.observe(k * DT, BALL, POS, yaw, IDS, TEAM)
-        seen.extend(np.r_[d.blue_yaw, d.yellow_yaw] for d in model.poll(k * DT + 1.0))
+        model.observe(k * DT, BALL, pose)
+        seen.extend(fr.robot_yaw[0].copy() for fr in model.poll(k * DT + 1.0))
     seen = np.concatenate(seen)
     assert seen.min() >= -math.pi and seen.max() < math.pi
     assert (seen < 0).mean() > 0.3  # the wrapped ones
 
 
-def test_delays_are_exact() -> None:
+def test_delays_are_exact(backend: str) -> None:
     cfg = VisionConfig.rc2021()
-    model = VisionModel(cfg, np.random.default_rng(2))
+    model = camera(cfg, 2, backend)
     t_cap = 10.0
-    model.observe(t_cap, BALL, POS, YAW, IDS, TEAM)
+    model.observe(t_cap, BALL, POSE)
     assert model.poll(t_cap) == []
     assert model.poll(t_cap + cfg.total_delay_s - 1e-6) == []
-    assert model.pending == 1
-    (det,) = model.poll(t_cap + cfg.total_delay_s)
-    assert det.t_capture == t_cap
-    assert det.t_sent == t_cap + 0.010
-    assert det.t_received == t_cap + 0.045
-    assert model.pending == 0 and model.poll(100.0) == []
+    assert model.pending.tolist() == [1]
+    (fr,) = model.poll(t_cap + cfg.total_delay_s)
+    assert fr.present[0] and fr.frame_number[0] == 0
+    assert fr.t_capture[0] == t_cap
+    assert fr.t_sent[0] == t_cap + 0.010
+    assert fr.t_received[0] == t_cap + 0.045
+    assert model.pending.tolist() == [0] and model.poll(100.0) == []
 
 
-def test_frames_arrive_in_order_on_the_60hz_grid() -> None:
-    cfg = VisionConfig.rc2021()
-    model = VisionModel(cfg, np.random.default_rng(3))
+def test_frames_arrive_in_order_on_the_60hz_grid(backend: str) -> None:
+    model = camera(VisionConfig.rc2021(), 3, backend)
     arrivals = {}
     for k in range(120):
         t = k * DT
-        assert model.due(t)
-        model.observe(t, BALL, POS, YAW, IDS, TEAM)
-        assert not model.due(t + 0.5 * DT)
-        for det in model.poll(t):
-            arrivals[det.frame_number] = (det.t_capture, t)
+        assert model.due(t).tolist() == [True]
+        model.observe(t, BALL, POSE)
+        assert model.due(t + 0.5 * DT).tolist() == [False]
+        for fr in model.poll(t):
+            arrivals[int(fr.frame_number[0])] = (float(fr.t_capture[0]), t)
     # 45 ms = 2.7 frames: each frame is delivered at the third poll after its capture.
     assert sorted(arrivals) == list(range(len(arrivals)))
     for frame, (t_cap, t_poll) in arrivals.items():
@@ -113,76 +158,83 @@ def test_frames_arrive_in_order_on_the_60hz_grid() -> None:
         assert t_poll == pytest.approx(t_cap + 3 * DT)
 
 
-def test_missed_ball_rate() -> None:
-    cfg = VisionConfig.rc2021()
-    model = VisionModel(cfg, np.random.default_rng(4))
-    dets = run(model, 20000)
-    missed = np.mean([d.ball_xy is None for d in dets])
+def test_missed_ball_rate(backend: str) -> None:
+    frames = run(camera(VisionConfig.rc2021(), 4, backend), 20000)
+    seen = stack(frames, "ball_seen")
     # sigma of the estimate is sqrt(0.05 * 0.95 / 20000) = 0.0015
-    assert missed == pytest.approx(0.05, abs=0.006)
-    assert all(d.n_robots == N_ROBOTS for d in dets)  # robots are never missed by default
+    assert (~seen).mean() == pytest.approx(0.05, abs=0.006)
+    assert np.isnan(stack(frames, "ball_xy")[~seen]).all()  # nothing of the truth leaks
+    assert stack(frames, "robot_seen").all()  # robots are never missed by default
 
 
-def test_robot_miss_probability() -> None:
+def test_robot_miss_probability(backend: str) -> None:
     cfg = VisionConfig.rc2021(robot_miss_probability=0.1)
-    dets = run(VisionModel(cfg, np.random.default_rng(5)), 2000)
-    seen = np.mean([d.n_robots for d in dets]) / N_ROBOTS
-    assert seen == pytest.approx(0.9, abs=0.01)
-    # Misses drop whole robots; the survivors keep their ids and teams.
-    for det in dets[:50]:
-        assert set(det.blue_ids.tolist()) <= set(range(6))
-        np.testing.assert_allclose(det.blue_xy, POS[det.blue_ids], atol=0.01)
-        np.testing.assert_allclose(det.yellow_xy, POS[6 + det.yellow_ids], atol=0.01)
+    frames = run(camera(cfg, 5, backend), 2000)
+    seen = stack(frames, "robot_seen")
+    assert seen.mean() == pytest.approx(0.9, abs=0.01)
+    # Misses drop whole robots (NaN); the survivors are where they are.
+    xy, yaw = stack(frames, "robot_xy"), stack(frames, "robot_yaw")
+    assert np.isnan(xy[~seen]).all() and np.isnan(yaw[~seen]).all()
+    for k in range(50):
+        np.testing.assert_allclose(xy[k][seen[k]], POS[seen[k]], atol=0.01)
 
 
-def test_same_seed_same_detections() -> None:
+def test_same_seed_same_detections(backend: str) -> None:
     cfg = VisionConfig.rc2021(robot_miss_probability=0.05)
-    a = run(VisionModel(cfg, np.random.default_rng(42)), 300)
-    b = run(VisionModel(cfg, np.random.default_rng(42)), 300)
-    c = run(VisionModel(cfg, np.random.default_rng(43)), 300)
-    assert a == b
-    assert a != c
+
+    def frames(seed: int) -> list[np.ndarray]:
+        out = run(camera(cfg, seed, backend), 300)
+        return [stack(out, name) for name in VisionFrames.__dataclass_fields__]
+
+    a, b, c = frames(42), frames(42), frames(43)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert not all(np.array_equal(x, y, equal_nan=True) for x, y in zip(a, c, strict=True))
 
 
-def test_noiseless_is_exact_and_immediate() -> None:
-    model = VisionModel(VisionConfig.noiseless(), np.random.default_rng(6))
-    team = np.array(["blue"] * 6 + ["yellow"] * 6)  # string team names work too
-    model.observe(1.5, BALL, POS, YAW, IDS, team)
-    (det,) = model.poll(1.5)
-    assert det.t_capture == det.t_sent == det.t_received == 1.5
-    np.testing.assert_array_equal(det.ball_xy, BALL[:2])
-    np.testing.assert_array_equal(det.blue_ids, np.arange(6))
-    np.testing.assert_array_equal(det.blue_xy, POS[:6])
-    np.testing.assert_array_equal(det.yellow_xy, POS[6:])
-    np.testing.assert_allclose(det.yellow_yaw, YAW[6:], atol=1e-15)
-    model.observe(1.5 + DT, None, POS[:0], YAW[:0], IDS[:0], TEAM[:0])  # nothing in view
-    (empty,) = model.poll(2.0)
-    assert empty.ball_xy is None and empty.n_robots == 0 and empty.frame_number == 1
+def test_noiseless_is_exact_and_immediate(backend: str) -> None:
+    model = camera(VisionConfig.noiseless(), 6, backend)
+    model.observe(1.5, BALL, POSE)
+    (fr,) = model.poll(1.5)
+    assert fr.t_capture[0] == fr.t_sent[0] == fr.t_received[0] == 1.5
+    np.testing.assert_array_equal(fr.ball_xy[0], BALL[0, :2])
+    np.testing.assert_array_equal(fr.robot_xy[0], POS)
+    np.testing.assert_allclose(fr.robot_yaw[0], YAW, rtol=0, atol=1e-15)
+    assert fr.ball_seen[0] and fr.robot_seen[0].all() and fr.frame_number[0] == 0
+    empty = camera(VisionConfig.noiseless(), 6, backend, n=0)  # no robots in view
+    empty.observe(1.5, BALL, np.zeros((1, 0, 3)))
+    empty.observe(1.5 + DT, BALL, np.zeros((1, 0, 3)))
+    frames = empty.poll(2.0)
+    assert [int(f.frame_number[0]) for f in frames] == [0, 1]
+    assert frames[1].robot_xy.shape == (1, 0, 2) and frames[1].ball_seen[0]
 
 
-def test_chipped_ball_is_seen_projected_along_the_camera_ray() -> None:
+def test_chipped_ball_is_seen_projected_along_the_camera_ray(backend: str) -> None:
     cfg = VisionConfig.noiseless(camera_height_m=4.0, camera_xy_m=(0.0, 0.0))
-    model = VisionModel(cfg, np.random.default_rng(7))
+    model = camera(cfg, 7, backend, n=0)
     h0 = cfg.ball_plane_height_m
+    none = np.zeros((1, 0, 3))
     for ball, expected in (
         (np.array([2.0, 1.0, 1.0]), np.array([2.0, 1.0]) * (4.0 - h0) / 3.0),
         (np.array([2.0, 1.0, h0]), np.array([2.0, 1.0])),  # resting ball: no shift
         (np.array([2.0, 1.0, 0.0]), np.array([2.0, 1.0])),  # below the plane: no shift
         (np.array([0.0, 0.0, 2.0]), np.array([0.0, 0.0])),  # straight under the camera
     ):
-        model.observe(0.0, ball, POS[:0], YAW[:0], IDS[:0], TEAM[:0])
-        (det,) = model.poll(0.0)
-        np.testing.assert_allclose(det.ball_xy, expected, rtol=1e-12)
+        model.observe(0.0, ball[None], none)
+        (fr,) = model.poll(0.0)
+        np.testing.assert_allclose(fr.ball_xy[0], expected, rtol=1e-12)
         model.reset()
     # An off-centre camera: the detection lies on the ray from the camera through the ball.
     cfg = VisionConfig.noiseless(camera_height_m=5.0, camera_xy_m=(-2.0, 1.0))
-    model = VisionModel(cfg, np.random.default_rng(8))
+    model = camera(cfg, 8, backend, n=0)
     ball = np.array([1.0, -1.0, 0.8])
-    got = model.project_ball(ball)
+    model.observe(0.0, ball[None], none)
+    (fr,) = model.poll(0.0)
     cam = np.array([-2.0, 1.0, 5.0])
-    ground = np.r_[got, cfg.ball_plane_height_m]
+    ground = np.r_[fr.ball_xy[0], cfg.ball_plane_height_m]
     ray = ball - cam
     assert np.linalg.norm(np.cross(ray, ground - cam)) < 1e-12
+    assert np.linalg.norm(ground[:2] - cam[:2]) > np.linalg.norm(ball[:2] - cam[:2])
 
 
 def test_config_validation_and_generator_required() -> None:
@@ -191,12 +243,12 @@ def test_config_validation_and_generator_required() -> None:
     with pytest.raises(ValueError, match="camera_height_m"):
         VisionConfig(camera_height_m=0.01)
     with pytest.raises(TypeError, match="Generator"):
-        VisionModel(VisionConfig(), 0)  # type: ignore[arg-type]
+        BatchVision(VisionConfig(), 1, 1, 0)  # type: ignore[arg-type]
 
 
-def test_vision_wire_tracker_pipeline_compensates_latency() -> None:
+def test_vision_wire_tracker_pipeline_compensates_latency(backend: str) -> None:
     """Sim vision, through the SSL-Vision wire format, into the host tracker."""
-    model = VisionModel(VisionConfig.rc2021(), np.random.default_rng(9))
+    model = camera(VisionConfig.rc2021(), 9, backend)
     tracker = Tracker()
     vel = np.tile([[1.5, 0.0]], (N_ROBOTS, 1))
     errs = []
@@ -204,9 +256,12 @@ def test_vision_wire_tracker_pipeline_compensates_latency() -> None:
         t = k * DT
         pos = POS * 0.5 + vel * t
         ball = np.r_[pos[0] + [0.1, 0.0], 0.0215]
-        model.observe(t, ball, pos, YAW, IDS, TEAM)
-        for det in model.poll(t):
-            tracker.update(wrapper_to_detection(detection_to_wrapper(det)))
+        model.observe(t, ball[None], np.column_stack((pos, YAW))[None])
+        for fr in model.poll(t):
+            det = to_detection(fr)
+            wire = wrapper_to_detection(detection_to_wrapper(det))
+            assert wire.frame_number == det.frame_number and wire.n_robots == N_ROBOTS
+            tracker.update(wire)
         if k > 60:
             world = tracker.world(t)
             errs.append(np.abs(world.arrays.robots[:, :2] - pos).max(axis=0))

@@ -1,5 +1,7 @@
-"""The batched simulated SSL-Vision (envs.vision_batch) against the scalar model, and its
-C backend against the NumPy one (bit for bit)."""
+"""The simulated SSL-Vision (envs.vision_batch) over K fields: frame timing and content by
+the clock, per-field noise and miss statistics, subsets, resets, the ring buffer,
+per-field parameters, seeding, input checks, and the C backend against the NumPy one (bit
+for bit). One field's behaviour: test_vision.py."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import numpy as np
 import pytest
 
 from envs import _frame_native
-from envs.vision import VisionConfig, VisionModel
+from envs.vision import VisionConfig
 from envs.vision_batch import BatchVision, VisionFrames
 
 DT = 1.0 / 60.0
@@ -43,114 +45,85 @@ def _trajectories(rng: np.random.Generator, k: int, n: int, steps: int, dt: floa
     return balls, robots
 
 
-def _check_against_scalar(
-    frames: list[VisionFrames], dets: list[list], fields: np.ndarray, n: int
-) -> None:
-    """The rounds of one batch poll equal the scalar models' polls of the same fields."""
-    for row, i in enumerate(fields):
-        present = [fr.present[row] for fr in frames]
-        got = int(sum(present))
-        assert got == len(dets[i])
-        assert present == [True] * got + [False] * (len(frames) - got)  # rounds fill up in order
-        for fr, det in zip(frames, dets[i], strict=False):
-            assert fr.t_capture[row] == det.t_capture
-            assert fr.t_sent[row] == det.t_sent
-            assert fr.t_received[row] == det.t_received
-            assert fr.frame_number[row] == det.frame_number
-            assert fr.ball_seen[row] and det.ball_xy is not None
-            np.testing.assert_allclose(fr.ball_xy[row], det.ball_xy, rtol=1e-12, atol=0.0)
-            xy = np.concatenate((det.blue_xy, det.yellow_xy))
-            yaw = np.concatenate((det.blue_yaw, det.yellow_yaw))
-            assert fr.robot_seen[row].all() and xy.shape == (n, 2)
-            np.testing.assert_allclose(fr.robot_xy[row], xy, rtol=1e-12, atol=0.0)
-            np.testing.assert_allclose(fr.robot_yaw[row], yaw, rtol=1e-12, atol=0.0)
+def _expected(cfg: VisionConfig, t: float, delay: float, fnum: int, ball, robots) -> tuple:
+    """The noiseless frame captured at ``t`` with total delay ``delay``, by the model's
+    definition: times, the ball projected along the camera ray when above the ball plane,
+    the robots where they are with the yaw wrapped to [-pi, pi)."""
+    xy = ball[:2]
+    if ball[2] > cfg.ball_plane_height_m:
+        cam = np.asarray(cfg.camera_xy_m)
+        depth = cfg.camera_height_m - cfg.ball_plane_height_m
+        xy = cam + (xy - cam) * (depth / (cfg.camera_height_m - ball[2]))
+    yaw = np.mod(robots[:, 2] + math.pi, 2 * math.pi) - math.pi
+    sent = t + min(cfg.processing_delay_s, delay)
+    return (t, sent, t + delay, fnum, xy, robots[:, :2], yaw)
 
 
-def test_noiseless_matches_scalar_models_frame_by_frame(backend: str) -> None:
+def _check_round_order(frames: list[VisionFrames], want: list[list[tuple]], n: int) -> None:
+    """The rounds of one poll hold, per field, exactly the expected frames in order."""
+    for i, exp in enumerate(want):
+        present = [bool(fr.present[i]) for fr in frames]
+        assert present == [True] * len(exp) + [False] * (len(frames) - len(exp))
+        for fr, (t, sent, recv, fnum, ball_xy, xy, yaw) in zip(frames, exp, strict=False):
+            assert (fr.t_capture[i], fr.t_sent[i], fr.t_received[i]) == (t, sent, recv)
+            assert fr.frame_number[i] == fnum
+            assert fr.ball_seen[i] and fr.robot_seen[i].all() and fr.robot_xy[i].shape == (n, 2)
+            np.testing.assert_allclose(fr.ball_xy[i], ball_xy, rtol=1e-12, atol=0.0)
+            np.testing.assert_array_equal(fr.robot_xy[i], xy)
+            np.testing.assert_allclose(fr.robot_yaw[i], yaw, rtol=0.0, atol=1e-12)
+
+
+def test_noiseless_frames_arrive_by_the_clock_frame_by_frame(backend: str) -> None:
+    """Four fields with delays that are not multiples of the frame period and clocks
+    offset from each other, captured when due on a 240 Hz physics clock: every frame
+    arrives at the first poll at or after ``t_capture + delay``, first in first out, as
+    the rounds of one poll (several when polled every fifth step), with its exact times,
+    frame number, projected ball and wrapped yaw."""
     k, n = 4, 6
-    ids = np.r_[np.arange(3), np.arange(3)]
-    team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
-    transport = [0.0, 0.035, 0.02, 0.1]  # not multiples of the frame period
-    cfgs = [VisionConfig.noiseless(transport_delay_s=d, processing_delay_s=0.01) for d in transport]
-    scalar = [VisionModel(c, np.random.default_rng(i)) for i, c in enumerate(cfgs)]
-    batch = BatchVision(
-        VisionConfig.noiseless(processing_delay_s=0.01),
-        k,
-        n,
-        np.random.default_rng(9),
-        backend=backend,
-    )
-    batch.set_field_params(total_delay_s=np.array([c.total_delay_s for c in cfgs]))
-
+    cfg = VisionConfig.noiseless(processing_delay_s=0.01)
+    delays = np.array([0.01 + d for d in (0.0, 0.035, 0.02, 0.1)])
+    batch = BatchVision(cfg, k, n, np.random.default_rng(9), backend=backend)
+    batch.set_field_params(total_delay_s=delays)
     dt_phys = 1.0 / 240.0  # physics steps; the camera captures when due
     steps = 1200
     offsets = np.array([0.0, 0.003, 0.0071, 0.0123])
     balls, robots = _trajectories(np.random.default_rng(0), k, n, steps, dt_phys)
     assert (balls[..., 2] > H0).any() and (balls[..., 2] < H0).any()
-    all_fields = np.arange(k)
+    flight: list[list[tuple]] = [[] for _ in range(k)]
+    last = np.full(k, -np.inf)
+    captured = np.zeros(k, dtype=int)
     multi_round = 0
+
+    def arrived(t_poll: np.ndarray) -> list[list[tuple]]:
+        out = []
+        for i in range(k):
+            m = 0
+            while m < len(flight[i]) and flight[i][m][2] <= t_poll[i] + 1e-9:
+                m += 1
+            out.append(flight[i][:m])
+            del flight[i][:m]
+        return out
+
     for s in range(steps):
         t = offsets + s * dt_phys
-        due = batch.due(t)
-        assert due.tolist() == [m.due(float(ti)) for m, ti in zip(scalar, t, strict=True)]
+        due = t >= last + DT - 1e-9
+        assert batch.due(t).tolist() == due.tolist()
         f = np.flatnonzero(due)
-        for i in f:
-            scalar[i].observe(
-                float(t[i]), balls[s, i], robots[s, i, :, :2], robots[s, i, :, 2], ids, team
-            )
+        for i in f.tolist():
+            frame = _expected(cfg, t[i], delays[i], captured[i], balls[s, i], robots[s, i])
+            flight[i].append(frame)
+            captured[i] += 1
+        last[f] = t[f]
         batch.observe(t[f], balls[s, f], robots[s, f], fields=f)
         if s % 240 < 120 or s % 5 == 0:  # polls every step, then every fifth (several rounds)
             frames = batch.poll(t)
-            dets = [m.poll(float(ti)) for m, ti in zip(scalar, t, strict=True)]
-            _check_against_scalar(frames, dets, all_fields, n)
+            _check_round_order(frames, arrived(t), n)
             multi_round += len(frames) > 1
-        assert batch.pending.tolist() == [m.pending for m in scalar]
-        assert batch.frame_number.tolist() == [m.frame_number for m in scalar]
-    assert multi_round > 10
-    final = batch.poll(1e9)
-    _check_against_scalar(final, [m.poll(1e9) for m in scalar], all_fields, n)
+        assert batch.pending.tolist() == [len(q) for q in flight]
+        assert batch.frame_number.tolist() == captured.tolist()
+    assert multi_round > 10 and captured.min() > 250
+    _check_round_order(batch.poll(1e9), arrived(np.full(k, 1e9)), n)
     assert batch.pending.tolist() == [0] * k
-
-
-def test_one_field_with_noise_and_misses_equals_the_scalar_model(backend: str) -> None:
-    """With K = 1 the batch draws what the scalar model draws, in its order (noise
-    (1, n + 1, 3), ball miss, robot misses), so equally seeded they agree bit for bit."""
-    n = 6
-    ids = np.r_[np.arange(3), np.arange(3)]
-    team = np.r_[np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64)]
-    cfg = VisionConfig.rc2021(ball_miss_probability=0.2, robot_miss_probability=0.2)
-    scalar = VisionModel(cfg, np.random.default_rng(5))
-    batch = BatchVision(cfg, 1, n, np.random.default_rng(5), backend=backend)
-    balls, robots = _trajectories(np.random.default_rng(6), 1, n, 300, DT)
-    misses = [0, 0]
-    for s in range(300):
-        t = s * DT
-        scalar.observe(t, balls[s, 0], robots[s, 0, :, :2], robots[s, 0, :, 2], ids, team)
-        batch.observe(np.array([t]), balls[s], robots[s])
-        dets = scalar.poll(t)
-        frames = batch.poll(t)
-        assert len(frames) == len(dets)
-        for fr, det in zip(frames, dets, strict=True):
-            assert fr.present[0] and fr.frame_number[0] == det.frame_number
-            assert (fr.t_capture[0], fr.t_sent[0], fr.t_received[0]) == (
-                det.t_capture,
-                det.t_sent,
-                det.t_received,
-            )
-            assert fr.ball_seen[0] == (det.ball_xy is not None)
-            if det.ball_xy is not None:
-                np.testing.assert_array_equal(fr.ball_xy[0], det.ball_xy)
-            seen = fr.robot_seen[0]
-            np.testing.assert_array_equal(ids[seen], np.r_[det.blue_ids, det.yellow_ids])
-            np.testing.assert_array_equal(
-                fr.robot_xy[0][seen], np.concatenate((det.blue_xy, det.yellow_xy))
-            )
-            np.testing.assert_array_equal(
-                fr.robot_yaw[0][seen], np.r_[det.blue_yaw, det.yellow_yaw]
-            )
-            misses[0] += not fr.ball_seen[0]
-            misses[1] += int((~seen).sum())
-    assert misses[0] > 20 and misses[1] > 100
 
 
 def test_noise_statistics_per_field(backend: str) -> None:
