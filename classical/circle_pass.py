@@ -13,8 +13,8 @@ agrees: its "rotation angle" theta is the arc the kicker travels (160 degrees ta
 than 130 for both algorithms). :class:`CirclePass` therefore takes the *receiver* as its
 target (the envs' ``reset(target)``) and puts G on C opposite the receiver,
 ``G = B - r * u`` with ``u`` the unit vector from B to the receiver (the pass direction).
-Note that ``envs.skills.CirclePassEnv``'s ``rotation_deg`` is the angle between kicker and
-receiver seen from the ball, so the arc there is ``180 - rotation_deg`` degrees.
+``envs.views.skill.CirclePassEnv``'s ``rotation_deg`` is this theta, the arc (the angle
+between kicker and receiver seen from the ball is ``180 - rotation_deg`` degrees).
 
 The algorithm, one call per frame (the numbers are the paper's steps):
 

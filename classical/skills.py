@@ -1,6 +1,6 @@
 """The named registry of classical skills.
 
-Every skill is a class whose instances are priors/drivers for the envs (``envs.common``):
+Every skill is a class whose instances are priors/drivers for the envs (``envs.priors``):
 ``skill.reset(target)`` at the start of an episode (``target``: the point G to kick to, or
 the receiver's position for a pass), then ``skill(world, row) -> RobotCommand`` once a frame,
 reading only the tracker's world (:class:`classical.world.WorldArrays`) and the shared

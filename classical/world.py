@@ -12,9 +12,10 @@ Two forms of the world are offered:
 * :class:`WorldArrays`, its array form (``WorldState.arrays``), for observation builders that
   want whole columns at once.
 
-:class:`Detection` is one camera frame in SI units, produced alike by the protobuf decoder
-(:func:`host.vision_io.wrapper_to_detection`) and by the simulator's vision model
-(``envs.vision.VisionModel``), so that the tracker consumes a single type.
+:class:`Detection` is one camera frame in SI units, as the protobuf decoder
+(:func:`host.vision_io.wrapper_to_detection`) produces it and the host's tracker consumes
+it; the simulator's vision model (:class:`envs.vision_batch.BatchVision`) hands the same
+content, as arrays over K fields, straight to the batched tracker.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ from firmware_model.config import RadioConfig, RobotConfig, radio_preset
 from firmware_model.firmware import Firmware
 from firmware_model.packet import KICK_ARM, KICK_CHIP, KICK_FORCED, RobotCommand
 from host.action import command_to_row
-from tests.envs.test_one_core import needs_c
+from tests.native import needs_c
 
 BACKENDS = ["python", pytest.param("c", marks=needs_c)]
 MODES = (KICK_ARM, KICK_ARM | KICK_CHIP, KICK_ARM | KICK_FORCED, KICK_ARM | KICK_FORCED | KICK_CHIP)

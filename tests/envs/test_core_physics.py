@@ -1,5 +1,6 @@
 """Core (one field): the whole loop (packet, radio, firmware, MuJoCo, vision, tracker) in
-physics facts; test_core.py's checks of the legacy scalar core, through a one-field Core."""
+physics facts: speeds, turn rates, kicks, chips, the ball's deceleration, the tracker under
+noise, seeding, command loss, domain randomisation and config errors."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ CLEAN = dict(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
 
 
 class OneField:
-    """A one-field :class:`Core` called as the scalar core was (reset with an episode
+    """A one-field :class:`Core` driven by RobotCommands (reset with an episode
     generator, step with RobotCommands returning the field's world), for these checks."""
 
     def __init__(self, config: SimConfig) -> None:

@@ -21,19 +21,9 @@ from envs.core import Core, RandomizationConfig, SimConfig
 from envs.vision import VisionConfig
 from firmware_model.config import radio_preset
 from host.action import ActionConfig, actions_to_command_rows
+from tests.native import needs_c
 
 QUIET = dict(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
-
-
-def _c_available() -> bool:
-    try:
-        _frame_native.load()
-    except _frame_native.FrameBuildError:  # pragma: no cover - depends on the machine
-        return False
-    return True
-
-
-needs_c = pytest.mark.skipif(not _c_available(), reason="the C frame loop does not build here")
 
 
 def _layout(rng: np.random.Generator, m: int, n: int):

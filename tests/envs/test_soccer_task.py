@@ -15,9 +15,6 @@ from envs.tasks.referee import RESTART_BALL_GAP_M
 from envs.tasks.soccer import TERMS
 from envs.tasks.soccer_config import REWARD_TERMS, default_config, soccer_config
 from envs.views.soccer import SoccerVectorEnv
-from tests.native import require_frame_library
-
-require_frame_library()
 
 
 def test_scenario_defaults_by_value() -> None:

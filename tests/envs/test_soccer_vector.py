@@ -17,9 +17,6 @@ from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, parallel_env
 from envs.views.soccer import SoccerVectorEnv
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig, radio_preset
-from tests.native import require_frame_library
-
-require_frame_library()
 
 FIELD = FieldConfig()
 HL, HW = FIELD.half_length_m, FIELD.half_width_m
@@ -57,23 +54,20 @@ def _compare(
     **kwargs,
 ) -> dict[str, set]:
     """Step SoccerVectorEnv and one SSLSoccerEnv (its K=1 view) per field (seeded seed + i)
-    side by side
-    with the same actions; assert equal observations, rewards, terminations, truncations
-    and every info key; return what happened (restarts, outcomes, touches, resets).
+    side by side with the same actions; assert equal observations, rewards, terminations,
+    truncations and every info key; return what happened (restarts, outcomes, touches,
+    resets).
 
     ``plan[frame]``: ``(field, ball_xy, ball_velocity, robots, hold)`` placements before
     that frame's step; ``hold``: ``(agent, action, frames)`` forced on that field.
     """
     v = SoccerVectorEnv(scenario, n_fields, sim_config=sim_config, **kwargs)
-    scalars = [
-        parallel_env(scenario, sim_config=sim_config, backend="c", **kwargs)
-        for _ in range(n_fields)
-    ]
+    singles = [parallel_env(scenario, sim_config=sim_config, **kwargs) for _ in range(n_fields)]
     m = v.n_agents
     agents = v.possible_agents
     obs, infos = v.reset(seed=seed)
     assert obs.shape == (v.num_envs, v.single_observation_space.shape[0])
-    for i, s in enumerate(scalars):
+    for i, s in enumerate(singles):
         s_obs, s_infos = s.reset(seed=seed + i)
         for a, name in enumerate(agents):
             np.testing.assert_array_equal(obs[i * m + a], s_obs[name])
@@ -85,7 +79,7 @@ def _compare(
     for t in range(frames):
         for i, ball, vel, robots, hold in plan.get(t, []):
             v.place_ball(i, ball, vel, robots=robots)
-            scalars[i].place_ball(ball, vel, robots=robots)
+            singles[i].place_ball(ball, vel, robots=robots)
             if hold is not None:
                 holds.append((i, agents.index(hold[0]), hold[1], t + hold[2]))
         acts = _chase(obs, rng)
@@ -94,7 +88,7 @@ def _compare(
                 acts[i * m + a] = action
         obs, reward, term, trunc, infos = v.step(acts)
         _check_terms(v, reward, infos)
-        for i, s in enumerate(scalars):
+        for i, s in enumerate(singles):
             s_obs, s_rew, s_term, s_trunc, s_infos = s.step(
                 {name: acts[i * m + a] for a, name in enumerate(agents)}
             )
@@ -124,7 +118,7 @@ def _compare(
 # ---------------------------------------------------------------------------- equivalence
 
 
-def test_open_play_matches_the_scalar_env_with_restarts_and_autoreset() -> None:
+def test_open_play_matches_the_one_field_envs_with_restarts_and_autoreset() -> None:
     """K=3 fields of 2v2: throw-ins (one after a kick), goal kicks, a corner kick, goals
     restarting at kick-off, truncation at max_frames and its autoreset."""
     beside = {1: (1.0, HW - 0.4, math.pi / 2)}  # blue_1 facing the +y touch line
@@ -156,23 +150,23 @@ def test_open_play_matches_the_scalar_env_with_restarts_and_autoreset() -> None:
     assert {"blue_1", "yellow_1"} <= seen["touch"]
 
 
-def test_goal_terminates_and_autoresets_as_the_scalar_env() -> None:
+def test_goal_terminates_and_autoresets_as_the_one_field_envs() -> None:
     plan = {3: [(1, (HL - 0.3, 0.35), (2.5, 0.0), None, None)]}
     seen = _compare("open_play", 2, 80, plan, n_blue=2, n_yellow=1, max_frames=60)
     assert "goal" in seen["outcome"] and seen["reset"] == {0, 1}
 
 
-def test_throw_in_with_scripted_defenders_matches_the_scalar_env() -> None:
+def test_throw_in_with_scripted_defenders_matches_the_one_field_envs() -> None:
     seen = _compare("throw_in", 3, 200, {}, n_blue=3, n_yellow=2, max_frames=90)
     assert seen["reset"] == {0, 1, 2} and len(seen["outcome"] - {"", "max_frames"}) >= 1
 
 
-def test_prior_and_driven_team_match_the_scalar_env() -> None:
+def test_prior_and_driven_team_match_the_one_field_envs() -> None:
     """Blue learns a residual over go_to_ball; yellow is the scripted open-play team."""
     _compare("open_play", 2, 60, {}, n_blue=2, n_yellow=2, controlled=("blue",), prior="go_to_ball")
 
 
-def test_domain_randomisation_draws_as_the_scalar_env() -> None:
+def test_domain_randomisation_draws_as_the_one_field_envs() -> None:
     """Layout, then randomisation, from each field's generator; again at the autoreset."""
     cfg = dataclasses.replace(EXACT, randomization=RandomizationConfig.typical())
     seen = _compare("open_play", 2, 90, {}, sim_config=cfg, n_blue=2, n_yellow=2, max_frames=40)
@@ -188,9 +182,9 @@ def test_vector_env_conventions() -> None:
     assert v.n_agents == 5 and v.num_envs == 15
     assert v.sub_env_agents[:5] == v.possible_agents and v.field_of.tolist()[4:6] == [0, 1]
     assert v.index(2, "yellow_1") == 13
-    scalar = SSLSoccerEnv("open_play", n_blue=2, n_yellow=3)
-    for a in scalar.possible_agents:
-        assert scalar.observation_space(a).shape == v.single_observation_space.shape
+    single = SSLSoccerEnv("open_play", n_blue=2, n_yellow=3)
+    for a in single.possible_agents:
+        assert single.observation_space(a).shape == v.single_observation_space.shape
     assert v.single_action_space == spaces.Box(-1, 1, (6,), np.float32)
     assert v.observation_space.shape == (15, v.single_observation_space.shape[0])
     assert v.action_space.shape == (15, 6)

@@ -16,9 +16,6 @@ from envs.views.skill import (
 )
 from envs.vision import VisionConfig
 from firmware_model.config import radio_preset
-from tests.native import require_frame_library
-
-require_frame_library()
 
 QUIET = SimConfig(vision=VisionConfig.noiseless(), radio=radio_preset("ideal"))
 PAIRS = {
@@ -47,16 +44,16 @@ def test_field_i_is_the_one_field_env_seeded_i(task, prior):
     k, seed, frames = 3, 40, 260
     kwargs = dict(sim_config=QUIET, prior=prior, **kw)
     vec = vec_type(k, **kwargs)
-    scalars = [env_type(**kwargs) for _ in range(k)]
+    singles = [env_type(**kwargs) for _ in range(k)]
     obs, _ = vec.reset(seed=seed)
-    ref = [env.reset(seed=seed + i)[0] for i, env in enumerate(scalars)]
+    ref = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
     np.testing.assert_array_equal(obs, np.stack(ref))
     rng = np.random.default_rng(0)
     ended = np.zeros(k, dtype=int)
     for _ in range(frames):
         acts = _actions(rng, k) * (0.1 if prior else 1.0)
         obs, reward, term, trunc, infos = vec.step(acts)
-        for i, env in enumerate(scalars):
+        for i, env in enumerate(singles):
             o, r, te, tr, info = env.step(acts[i])
             assert (te, tr, r) == (term[i], trunc[i], reward[i])
             for key, value in info.items():

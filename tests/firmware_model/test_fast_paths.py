@@ -60,7 +60,7 @@ def _random_commands(rng: np.random.Generator, n: int) -> list[RobotCommand]:
 
 
 def test_decode_memo_premise_every_encoded_frame_decodes_to_its_commands() -> None:
-    """What SimCore's decode memo relies on: decode(encode_frame(cmds)) accepts the frame,
+    """What the radio queue's decode memo relies on: decode(encode_frame(cmds)) accepts the frame,
     corrects nothing, drops no slot and returns exactly ``cmds``; only ``accepted`` moves."""
     rng = np.random.default_rng(1)
     for trial in range(3000):

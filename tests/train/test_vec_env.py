@@ -8,10 +8,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecMonitor
 
 from envs.views.skill import CirclePassVectorEnv, DynamicKickVectorEnv
-from tests.native import require_frame_library
 from train.vec_env import BatchedVecEnv
-
-require_frame_library()
 
 
 def test_episodes_end_with_sb3_conventions():
