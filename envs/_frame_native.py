@@ -218,6 +218,8 @@ class PipelineRadio(ctypes.Structure):
         ("n_robots", _i32),
         ("n_teams", _i32),
         ("steps", _i32),
+        ("watchdog_frames", _i32),
+        ("pad_", _i32),
         ("teams", _i32 * 2),
         ("q", _i32 * 2),
         ("n_rows", _i32 * 2),
@@ -228,9 +230,14 @@ class PipelineRadio(ctypes.Structure):
         ("order", _ptr * 2),
         ("payload", _ptr * 2),
         ("bad", _ptr * 2),
+        ("seq", _ptr * 2),
         ("sequence", _ptr),
         ("accepted", _ptr),
         ("commands", _ptr),
+        ("staged_seq", _ptr),
+        ("last_sequence", _ptr),
+        ("missed", _ptr),
+        ("stale", _ptr),
     ]
 
 

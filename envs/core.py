@@ -110,7 +110,12 @@ class Core:
         kicks: the last step's kicks, ``(field, robot, t, speed, chip)``; ``t`` is the
             start of the physics step in which the kicker fired.
         qpos, qvel: (K, nq) / (K, nv) every field's state after the last frame (read only).
-        commands: (K, n, 8) int32, the command rows the firmware read last.
+        commands: (K, n, 8) int32, the command rows the firmware read last (after its
+            sequence check: zeros where nothing newer than the command in force arrived).
+        last_sequence, missed_frames, stale_frames: (K, n) int32, int32, int64: every
+            robot's firmware communication state (the firmware's properties of those
+            names, bound to these rows): the sequence of the command in force (-1: none),
+            its consecutive missed frames and the frames it ignored as stale since reset.
         backend: ``"c"`` or ``"python"``.
 
     Args:
@@ -153,6 +158,11 @@ class Core:
         self._order = np.zeros((k, n), dtype=np.int32)
         self._n_touch = np.zeros(k, dtype=np.int32)
         self.last_touch = np.full(k, -1, dtype=np.int32)
+        # the firmware's communication state of every field's robots (fw_stage's rows)
+        self.last_sequence = np.full((k, n), -1, dtype=np.int32)
+        self.missed_frames = np.zeros((k, n), dtype=np.int32)
+        self.stale_frames = np.zeros((k, n), dtype=np.int64)
+        comm = (self.last_sequence, self.missed_frames, self.stale_frames)
         self.fields = [
             FieldPhysics(
                 cfg,
@@ -165,6 +175,7 @@ class Core:
                     self.last_touch[i : i + 1],
                 ),
                 lib is not None,
+                tuple(a[i] for a in comm),
             )
             for i in range(k)
         ]
@@ -181,7 +192,7 @@ class Core:
         self._started = np.zeros(k, dtype=bool)
         self.radio_queue = RadioQueue(
             cfg.radio, k, self.robot_team, self.robot_ids, self.steps_per_frame, self.dt,
-            self.commands, self.t, self._rng, lib,
+            self.commands, self.t, self._rng, lib, comm, cfg.robot.communication.watchdog_frames,
         )  # fmt: skip
         self.radio = self.radio_queue.radio
         native = "c" if lib is not None else "numpy"

@@ -101,6 +101,9 @@ class FieldPhysics:
         touches: (n,) uint8, (n,) int32, (1,) int32, (1,) int32 views: the touch flags,
             the touch order, its length and the last touch, written by every frame.
         native: build the C context.
+        comm: (n,) int32 ``last_sequence``, int32 ``missed`` and int64 ``stale_frames``
+            views: the firmware's communication state (shared with the radio queue's
+            sequence check).
     """
 
     def __init__(
@@ -110,8 +113,10 @@ class FieldPhysics:
         command: np.ndarray,
         touches: tuple[np.ndarray, np.ndarray, np.ndarray],
         native: bool,
+        comm: tuple[np.ndarray, np.ndarray, np.ndarray],
     ) -> None:
         self._command = command
+        self._comm = comm
         self._touched, self._order, self._n_touch, self._last = touches
         self._native = native
         self.build(config, world)
@@ -129,7 +134,15 @@ class FieldPhysics:
         self.ball = BallPhysics(world)
         self.ball.bind(data)
         self.firmware = fw = Firmware(n, cfg.robot, physics_dt=world.timestep_s)
-        fw.bind(wheel_speed=data.actuator_velocity, wheel_force=data.ctrl, command=self._command)
+        last, missed, stale = self._comm
+        fw.bind(
+            wheel_speed=data.actuator_velocity,
+            wheel_force=data.ctrl,
+            command=self._command,
+            missed=missed,
+            last_sequence=last,
+            stale_frames=stale,
+        )
         self._qpos_robots = world.robot_qpos(data)
         self._qvel_robots = world.robot_qvel(data)
         geom_robot = np.full(self.model.ngeom, -1, dtype=np.int32)

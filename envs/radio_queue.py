@@ -7,12 +7,24 @@ finds each field's delivery step (the first physics step at or after the earlies
 -1: none before the frame's last step starts), stages the commands that arrived by then
 into the field's command rows and frees their slots.
 
+Sequence numbers: every frame carries its team's uint16 sequence (kept next to its payload
+in the ring). Of a team's frames that arrive together the one sent last is staged, and the
+firmware's communication module then ignores it when it is not newer than the command in
+force (``fw_stage`` of ``firmware_model/csrc/firmware.c``, :func:`Firmware.stage_frames
+<firmware_model.firmware.Firmware.stage_frames>`'s rule on the firmware state of every
+field's robots at once): a frame overtaken by a later one in flight is never applied; it
+is staged as a missed frame for the watchdog and counted in the firmware's
+``stale_frames``. With a latency that does not vary the frames arrive in send order and
+nothing is stale.
+
 A frame that arrives without bit errors carries exactly the commands sent (a decode memo:
 :meth:`FrameDecoder.decode <firmware_model.frame.FrameDecoder.decode>` is a pure function
 of the bytes, and every frame :func:`~firmware_model.frame.encode_frame` builds passes the
 ECC and the frame checks and decodes, CRC and all, to exactly the commands encoded), so its
-payload is kept as command rows and counted as accepted. A corrupted one is encoded, its bits flipped and decoded by that
-channel's :class:`~firmware_model.frame.FrameDecoder` (:meth:`RadioQueue._stage_decoded`).
+payload is kept as command rows and counted as accepted. A corrupted one is encoded, its
+bits flipped and decoded by that channel's :class:`~firmware_model.frame.FrameDecoder`
+(:meth:`RadioQueue._stage_decoded`), and every arrival of that delivery goes through the
+sequence check in arrival order.
 
 Backends: with the frame library the send and stage run in C (``pl_radio_send`` /
 ``pl_radio_stage`` in ``envs/csrc/pipeline.c``); without it, the NumPy reference
@@ -29,7 +41,7 @@ import numpy as np
 
 from envs import _frame_native
 from firmware_model._native import data_address
-from firmware_model.firmware import CMD_FIELDS
+from firmware_model.firmware import CMD_FIELDS, _stage_numpy
 from firmware_model.frame import FRAME_BITS, FrameDecoder, encode_frame
 from firmware_model.radio import BatchRadio, flip_bits
 from host.action import command_rows_to_commands, command_to_row
@@ -56,6 +68,10 @@ class RadioQueue:
         t: (K,) every field's time (read at each call; updated in place by the caller).
         rng: the generator of the radio's draws.
         lib: the frame library (the C queue), or None for the NumPy reference.
+        comm: (K, n) int32 ``last_sequence``, int32 ``missed`` and int64 ``stale_frames``:
+            the firmware's communication state of every field's robots (each field's
+            :class:`~firmware_model.firmware.Firmware` is bound to its rows).
+        watchdog_frames: the firmware's watchdog (a stopped robot takes any sequence).
     """
 
     def __init__(
@@ -70,8 +86,12 @@ class RadioQueue:
         t: np.ndarray,
         rng: np.random.Generator,
         lib: ctypes.CDLL | None,
+        comm: tuple[np.ndarray, np.ndarray, np.ndarray],
+        watchdog_frames: int,
     ) -> None:
         k = self.n_fields = n_fields
+        self.last_sequence, self.missed, self.stale = comm
+        self.watchdog_frames = int(watchdog_frames)
         self.n_robots = robot_team.size
         self.steps_per_frame, self.dt = steps, dt
         self._kdt = np.arange(steps) * dt  # k * dt, as the frame's t0 + k * dt
@@ -87,6 +107,8 @@ class RadioQueue:
             np.zeros((k, q, rows.size, CMD_FIELDS), dtype=np.int32) for rows in self._team_rows
         ]
         self._bad = [np.zeros((k, q), dtype=bool) for _ in range(2)]
+        self._seq = [np.zeros((k, q), dtype=np.int32) for _ in range(2)]
+        self._staged_seq = np.full((k, self.n_robots), -1, dtype=np.int32)
         self._bad_bytes: list[dict[tuple[int, int], bytes]] = [{}, {}]
         self._sequence = np.zeros((k, 2), dtype=np.int64)
         self._sends = 0
@@ -207,6 +229,7 @@ class RadioQueue:
                 self._order[team][f_ok, slot] = self._sends
                 self._payload[team][f_ok, slot] = rows[ok][:, self._team_rows[team]]
                 self._bad[team][f_ok, slot] = False
+                self._ring_seq(team)[f_ok, slot] = self._sequence[f_ok, team]
                 for sel_j in [s for s in flips if s % n_teams == j]:
                     r = sel_j // n_teams
                     if r not in set(ok.tolist()):
@@ -232,6 +255,7 @@ class RadioQueue:
         self._arrival[team] = np.concatenate([self._arrival[team], np.full((k, q), np.inf)], 1)
         self._order[team] = np.concatenate([self._order[team], np.zeros((k, q), np.int64)], 1)
         self._bad[team] = np.concatenate([self._bad[team], np.zeros((k, q), bool)], 1)
+        self._seq[team] = np.concatenate([self._seq[team], np.zeros((k, q), np.int32)], 1)
         p = self._payload[team]
         self._payload[team] = np.concatenate([p, np.zeros_like(p)], 1)
         if self._queue is not None:
@@ -246,6 +270,7 @@ class RadioQueue:
         q.n_fields, q.n_robots = k, self.n_robots
         q.n_teams = len(self._teams)
         q.steps = self.steps_per_frame
+        q.watchdog_frames = self.watchdog_frames
         for j, team in enumerate(self._teams):
             q.teams[j] = team
         for team, rows in enumerate(self._team_rows):
@@ -257,6 +282,10 @@ class RadioQueue:
         q.sequence = self._sequence.ctypes.data
         q.accepted = self.accepted.ctypes.data
         q.commands = self.commands.ctypes.data
+        q.staged_seq = self._staged_seq.ctypes.data
+        q.last_sequence = self.last_sequence.ctypes.data
+        q.missed = self.missed.ctypes.data
+        q.stale = self.stale.ctypes.data
         self._bind_queue()
         self._slot_out = np.zeros((k, max(1, q.n_teams)), dtype=np.int32)
         self._deliver = np.zeros(k, dtype=np.int32)
@@ -276,6 +305,14 @@ class RadioQueue:
             self._rare.ctypes.data,
         )
 
+    def _ring_seq(self, team: int) -> np.ndarray:
+        """The team's (K, q) slot sequences, matched to its rings (a caller that replaced
+        the rings gets zeros: never a read past the end in C)."""
+        seq = self._seq[team]
+        if seq.shape != self._arrival[team].shape:
+            seq = self._seq[team] = np.zeros(self._arrival[team].shape, dtype=np.int32)
+        return seq
+
     def _bind_queue(self) -> None:
         """Point the C radio queue at the (new) rings."""
         q = self._queue
@@ -285,11 +322,13 @@ class RadioQueue:
             q.order[team] = self._order[team].ctypes.data
             q.payload[team] = self._payload[team].ctypes.data
             q.bad[team] = self._bad[team].ctypes.data
+            q.seq[team] = self._ring_seq(team).ctypes.data
 
     def stage(self, fields: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Stage the commands that reach each selected field this frame into its command
-        rows; returns the delivery step (-1: after the frame) and the post-frame flag (the
-        C backend's arrays are overwritten by the next call)."""
+        rows, through the firmware's sequence check; returns the delivery step (-1: after
+        the frame) and the post-frame flag (the C backend's arrays are overwritten by the
+        next call)."""
         if self._queue is None:
             return self._stage_numpy(fields)
         if fields is None:
@@ -306,7 +345,7 @@ class RadioQueue:
             for r, team in self._rare[:n_rare].tolist():
                 i = r if fields is None else int(f[r])
                 arrived = self._arrival[team][i] <= t_del[r]
-                self._stage_decoded(i, team, arrived, self.commands[i])
+                self._stage_decoded(i, team, arrived)
                 self._arrival[team][i, arrived] = np.inf
         if fields is None:
             return self._deliver, self._post
@@ -327,7 +366,10 @@ class RadioQueue:
         deliver = np.where(has, step, -1).astype(np.int32)
         t_end = t0 + self.steps_per_frame * self.dt
         t_del = np.where(has, t_k[np.arange(m), step], t_end)
-        staged = np.zeros((m, self.n_robots, CMD_FIELDS), dtype=np.int32)
+        n = self.n_robots
+        staged = np.zeros((m, n, CMD_FIELDS), dtype=np.int32)
+        seq = np.full((m, n), -1, dtype=np.int32)
+        rare_pairs = []
         for team in self._teams:
             arrival = self._arrival[team][idx]
             arrived = arrival <= t_del[:, None]
@@ -335,46 +377,79 @@ class RadioQueue:
             if not got.any():
                 continue
             rows = self._team_rows[team]
-            bad = self._bad[team][idx] & arrived
-            rare = bad.any(axis=1)
-            clean = got & ~rare
-            if clean.any():
-                latest = np.where(arrived, arrival, -np.inf).max(axis=1)
-                cand = arrived & (arrival == latest[:, None])
-                slot = np.where(cand, self._order[team][idx], -1).argmax(axis=1)
-                c = np.flatnonzero(clean)
-                staged[c[:, None], rows[None, :]] = self._payload[team][idx[c], slot[c]]
+            rare = (self._bad[team][idx] & arrived).any(axis=1)
+            c = np.flatnonzero(got & ~rare)
+            if c.size:  # the frame sent last, with its sequence
+                slot = np.where(arrived, self._order[team][idx], -1).argmax(axis=1)[c]
+                staged[c[:, None], rows[None, :]] = self._payload[team][idx[c], slot]
+                seq[c[:, None], rows[None, :]] = self._ring_seq(team)[idx[c], slot][:, None]
                 self.accepted[idx[c], team] += arrived[c].sum(axis=1)
-            for r in np.flatnonzero(rare).tolist():
-                self._stage_decoded(int(idx[r]), team, arrived[r], staged[r])
-            self._arrival[team][idx[got]] = np.where(
-                arrived[got], np.inf, self._arrival[team][idx[got]]
-            )
-        if fields is None:
-            self.commands[...] = staged
-        else:
-            self.commands[idx] = staged
+                self._arrival[team][idx[c]] = np.where(arrived[c], np.inf, arrival[c])
+            rare_pairs += [(int(idx[r]), team, arrived[r]) for r in np.flatnonzero(rare)]
+        self._check_sequences(fields, staged, seq)
+        for i, team, arrived in rare_pairs:
+            self._stage_decoded(i, team, arrived)
+            self._arrival[team][i, arrived] = np.inf
         return deliver, (deliver < 0).astype(np.uint8)
 
-    def _stage_decoded(self, i: int, team: int, arrived: np.ndarray, staged: np.ndarray) -> None:
+    def _check_sequences(self, fields: np.ndarray | None, staged: np.ndarray, seq) -> None:
+        """The firmware's sequence check (``fw_stage``'s reference) on the selected fields'
+        staged (m, n, 8) rows and (m, n) sequences, into their command rows."""
+        wf, n = self.watchdog_frames, self.n_robots
+        if fields is None:
+            cmd, last, missed, stale = (
+                self.commands.reshape(-1, CMD_FIELDS),
+                self.last_sequence.reshape(-1),
+                self.missed.reshape(-1),
+                self.stale.reshape(-1),
+            )
+        else:
+            cmd = np.empty((fields.size * n, CMD_FIELDS), dtype=np.int32)
+            last = self.last_sequence[fields].reshape(-1)
+            missed = self.missed[fields].reshape(-1)
+            stale = self.stale[fields].reshape(-1)
+        _stage_numpy(
+            staged.reshape(1, -1, CMD_FIELDS), seq.reshape(1, -1), cmd, last, missed, wf, stale
+        )
+        if fields is not None:
+            self.commands[fields] = cmd.reshape(-1, n, CMD_FIELDS)
+            self.last_sequence[fields] = last.reshape(-1, n)
+            self.stale[fields] = stale.reshape(-1, n)
+
+    def _stage_decoded(self, i: int, team: int, arrived: np.ndarray) -> None:
         """The real decode for one field's channel with a corrupted frame among the
-        arrivals: every arrival in arrival order (ties: send order)."""
+        arrivals: every arrival in arrival order (ties: send order), as the firmware
+        receives them, through its sequence check into the team's command rows."""
         slots = np.flatnonzero(arrived)
         order = np.lexsort((self._order[team][i, slots], self._arrival[team][i, slots]))
         rows = self._team_rows[team]
         ids = self._team_ids[team]
         decoder = self.decoders[i][team]
+        frames, seqs = [], []
         for s in slots[order].tolist():
             if not self._bad[team][i, s]:
                 decoder.accepted += 1
                 self.accepted[i, team] += 1
-                staged[rows] = self._payload[team][i, s]
+                frames.append(self._payload[team][i, s])
+                seqs.append(int(self._seq[team][i, s]))
                 continue
             self._bad[team][i, s] = False
             decoded = decoder.decode(self._bad_bytes[team].pop((i, s)))
             if decoded is None:
                 continue
-            for r, rid in zip(rows.tolist(), ids, strict=True):
+            got = np.zeros((rows.size, CMD_FIELDS), dtype=np.int32)
+            for j, rid in enumerate(ids):
                 cmd = decoded.command_for(rid)
                 if cmd is not None:
-                    staged[r] = command_to_row(cmd)
+                    got[j] = command_to_row(cmd)
+            frames.append(got)
+            seqs.append(decoded.sequence)
+        cmd = np.zeros((rows.size, CMD_FIELDS), dtype=np.int32)
+        last, stale = self.last_sequence[i, rows], self.stale[i, rows]
+        if frames:
+            seq = np.repeat(np.array(seqs, dtype=np.int32)[:, None], rows.size, axis=1)
+            wf = self.watchdog_frames
+            _stage_numpy(np.array(frames), seq, cmd, last, self.missed[i, rows], wf, stale)
+        self.commands[i, rows] = cmd
+        self.last_sequence[i, rows] = last
+        self.stale[i, rows] = stale

@@ -219,6 +219,7 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
         for (int32_t r = 0; r < m; ++r) {
             const int64_t f = field_of(fields, r, k);
             int64_t *seq = s->sequence + f * 2 + team;
+            const int32_t frame_seq = (int32_t)*seq;
             *seq = (*seq + 1) & 0xFFFF;
             const double ta = t_arr[r * nt + j];
             if (isinf(ta)) {
@@ -231,6 +232,7 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
             a[slot] = ta;
             s->order[team][f * q + slot] = send_no;
             s->bad[team][f * q + slot] = 0;
+            s->seq[team][f * q + slot] = frame_seq;
             int32_t *pay = s->payload[team] + (f * q + slot) * nr * PL_CMD_FIELDS;
             const int32_t *src = rows + (int64_t)r * s->n_robots * PL_CMD_FIELDS;
             for (int32_t i = 0; i < nr; ++i)
@@ -272,8 +274,11 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
         deliver[r] = step;
         post[r] = step < 0;
         t_del[r] = td;
+        const int32_t n = s->n_robots;
         int32_t *cmd = s->commands + f * width;
+        int32_t *staged_seq = s->staged_seq + f * n;
         for (int32_t c = 0; c < width; ++c) cmd[c] = 0;
+        for (int32_t i = 0; i < n; ++i) staged_seq[i] = -1;
         for (int32_t j = 0; j < nt; ++j) {
             const int32_t team = s->teams[j], q = s->q[team], nr = s->n_rows[team];
             double *a = s->arrival[team] + f * q;
@@ -284,9 +289,8 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
                 if (!(a[i] <= td)) continue;
                 ++got;
                 corrupted |= bad[i];
-                /* the latest arrival; ties: the later send */
-                if (best < 0 || a[i] > a[best] || (a[i] == a[best] && order[i] > order[best]))
-                    best = i;
+                /* the newest frame: the last sent */
+                if (best < 0 || order[i] > order[best]) best = i;
             }
             if (!got) continue;
             if (corrupted) {
@@ -297,13 +301,19 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
             }
             const int32_t *pay = s->payload[team] + (f * q + best) * nr * PL_CMD_FIELDS;
             const int32_t *team_rows = s->rows[team];
-            for (int32_t i = 0; i < nr; ++i)
+            const int32_t frame_seq = s->seq[team][f * q + best];
+            for (int32_t i = 0; i < nr; ++i) {
                 for (int32_t c = 0; c < PL_CMD_FIELDS; ++c)
                     cmd[team_rows[i] * PL_CMD_FIELDS + c] = pay[i * PL_CMD_FIELDS + c];
+                staged_seq[team_rows[i]] = frame_seq;
+            }
             s->accepted[f * 2 + team] += got;
             for (int32_t i = 0; i < q; ++i)
                 if (a[i] <= td) a[i] = INFINITY;
         }
+        /* the firmware's communication module: a frame older than the one in force */
+        fw_stage(n, 1, cmd, staged_seq, cmd, s->last_sequence + f * n, s->missed + f * n,
+                 s->watchdog_frames, s->stale + f * n);
     }
     return n_rare;
 }

@@ -98,6 +98,8 @@ typedef struct {
     int32_t n_robots;
     int32_t n_teams;                        /* teams with robots */
     int32_t steps;                          /* physics steps per frame */
+    int32_t watchdog_frames;                /* the firmware's (fw_stage) */
+    int32_t pad_;
     int32_t teams[2];                       /* their codes, in order */
     int32_t q[2];                           /* slots per field, per team code */
     int32_t n_rows[2];                      /* robots per team code */
@@ -108,9 +110,15 @@ typedef struct {
     int64_t *order[2];                      /* (K, q) send counter */
     int32_t *payload[2];                    /* (K, q, n_rows, 8) command rows */
     uint8_t *bad[2];                        /* (K, q) corrupted: decoded by Python */
-    int64_t *sequence;                      /* (K, 2) packet sequence per team code */
+    int32_t *seq[2];                        /* (K, q) the frame's sequence number */
+    int64_t *sequence;                      /* (K, 2) next packet sequence per team code */
     int64_t *accepted;                      /* (K, 2) clean frames accepted */
     int32_t *commands;                      /* (K, n, 8) the firmware's command rows */
+    int32_t *staged_seq;                    /* (K, n) scratch: the staged rows' sequences */
+    /* the firmware's communication state (bound by every field's Firmware), fw_stage's */
+    int32_t *last_sequence;                 /* (K, n) sequence in force, -1: none */
+    const int32_t *missed;                  /* (K, n) consecutive missed frames */
+    int64_t *stale;                         /* (K, n) stale frames ignored */
 } pl_radio;
 
 size_t pl_radio_size(void);
@@ -118,8 +126,9 @@ size_t pl_radio_size(void);
 /*
  * RadioQueue.send after BatchRadio.transmit: the frame of each selected field and team j
  * (t_arr[r * n_teams + j] its arrival, inf: lost) into the first free slot of its ring
- * with order send_no, payload rows[r, team rows] and bad = 0; slot_out[r * n_teams + j] the
- * slot (-1: lost); every selected field's sequence of every team advanced (mod 2^16).
+ * with order send_no, payload rows[r, team rows], seq the team's sequence and bad = 0;
+ * slot_out[r * n_teams + j] the slot (-1: lost); every selected field's sequence of every
+ * team advanced (mod 2^16).
  * Returns 0; a mask of 1 << team code when some ring of that team is full (nothing done:
  * grow and call again); -1 for a field index out of range (nothing done).
  */
@@ -130,9 +139,12 @@ int32_t pl_radio_send(const pl_radio *s, int32_t m, const int64_t *fields,
 /*
  * RadioQueue.stage: per selected field (time t[field]), the delivery step (deliver[r], -1:
  * after the frame; post[r] = deliver[r] < 0) and delivery time t_del[r]; its command rows
- * zeroed, then per team the latest clean arrival (ties: the later send) staged, arrivals
- * counted in accepted and their slots freed. A team whose arrivals include a corrupted
- * frame is left to Python: its slots untouched, (r, team code) appended to rare.
+ * zeroed, then per team the clean arrival sent last (the newest order) staged with its
+ * sequence, arrivals counted in accepted and their slots freed; then the firmware's
+ * sequence check (fw_stage, in place) on the field's rows: a frame not newer than the
+ * command in force is zeroed (a missed frame) and counted in stale. A team whose arrivals
+ * include a corrupted frame is left to Python: its rows zero, its slots untouched, (r, team
+ * code) appended to rare.
  * Returns the number of pairs in rare (room for 2 m); -1 for a field index out of range
  * (nothing done).
  */
@@ -170,7 +182,8 @@ typedef struct {
 size_t pl_core_size(void);
 
 /*
- * One frame of every field: pl_radio_send (t_arr, rows, send_no), pl_radio_stage at t,
+ * One frame of every field: pl_radio_send (t_arr, rows, send_no), pl_radio_stage at t
+ * (the firmware's sequence check included),
  * sim_frame_batch, t0 = t and t += frame_time, pl_vision_observe of every field's ball
  * and robots at the new t (the draws in the vision's buffers), pl_vision_poll at t.
  * Returns 0 (out[0] kicks, out[1] rounds polled); before doing anything, 4 when a vision

@@ -293,23 +293,8 @@ void fw_receive(const fw_params *p, const fw_buffers *b) {
     }
 }
 
-/*
- * The communication module's sequence check, applied while a frame's commands are staged
- * (Firmware.stage_commands / stage_frames; the NumPy twin is firmware.py's _stage_numpy).
- * rows: (m, n, FW_CMD_FIELDS) commands of m frames in arrival order; sequence: (m, n) the
- * sequence number (0-65535) of the frame each row came from, or -1 for a row without one
- * (taken unchecked). For each robot the last row taken is written to command (zeros when
- * none: a missed frame for the watchdog). A sequenced row is stale, not taken and counted in
- * stale[i], when last_sequence[i] >= 0 and (last_sequence[i] - s) mod 65536 < 32768: equal
- * to or behind the sequence in force by less than half the sequence space. Once the watchdog
- * has stopped the robot (missed >= watchdog_frames, missed > 0) any sequence is taken, so
- * that a host that restarts its counter is followed after watchdog_frames frames.
- * Declared here; its prototype belongs in firmware.h for C callers (the frame loop).
- */
-void fw_stage(int32_t n, int32_t m, const int32_t *rows, const int32_t *sequence,
-              int32_t *command, int32_t *last_sequence, const int32_t *missed,
-              int32_t watchdog_frames, int64_t *stale);
-
+/* The communication module's sequence check (firmware.h); the NumPy twin is firmware.py's
+ * _stage_numpy. */
 void fw_stage(int32_t n, int32_t m, const int32_t *rows, const int32_t *sequence,
               int32_t *command, int32_t *last_sequence, const int32_t *missed,
               int32_t watchdog_frames, int64_t *stale) {
