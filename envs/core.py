@@ -23,6 +23,10 @@ correlated across a team's robots, as for a single access point's broadcast. At 
 delivery happens per frame: the first physics step at or after the earliest arrival takes
 every frame (of either team) that has arrived by then; a robot whose team's frame is not
 among them misses that frame, and what arrives later in the frame waits for the next one.
+Of a team's frames delivered together the one sent last is staged, and the firmware's
+communication module ignores it when its sequence number is not newer than the command in
+force (a frame overtaken in flight by a later one: jitter; :mod:`envs.radio_queue`): it is
+a missed frame for the watchdog, counted in :attr:`Core.stale_frames`.
 
 Backends: every physics step of a frame runs, in this order, the delivery (the firmware's
 communication and command modules, at the delivery step), ``mj_step1``, the ball sensors
