@@ -110,7 +110,7 @@ class Core:
         kicked: (K,) bool, some kick hit the ball in the last :meth:`step`.
         last_touch: (K,) int32, the robot of the last frame's last touch (its last
             ball-robot contact, or the last robot that kicked without a contact), -1: none
-            (what ``BallTouches.frame(...)[-1]`` of :mod:`envs.ssl_soccer_v0` gives).
+            (the referee's last toucher).
         kicks: the last step's kicks, ``(field, robot, t, speed, chip)``; ``t`` is the
             start of the physics step in which the kicker fired.
         qpos, qvel: (K, nq) / (K, nv) every field's state after the last frame (read only).

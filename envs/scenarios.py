@@ -28,8 +28,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from envs.priors import sample_range
 from envs.field_config import FieldConfig
+from envs.priors import sample_range
 from envs.tasks.referee import (  # re-exported: the referee's geometry lives there
     BALL_IN_PLAY,
     GOAL_NEG_X,

@@ -48,8 +48,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.core import Core, field_generators
-from envs.core import SimConfig
+from envs.core import Core, SimConfig, field_generators
 from envs.priors import Prior, known_priors, reset_prior
 from envs.tasks.circle_pass import CirclePassConfig, CirclePassTask
 from envs.tasks.dynamic_kick import DynamicKickConfig, DynamicKickTask

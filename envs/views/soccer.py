@@ -24,8 +24,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from pettingzoo import ParallelEnv
 
-from envs.priors import Prior
 from envs.core import BACKENDS, Core, SimConfig, field_generators
+from envs.priors import Prior
 from envs.tasks.soccer import SoccerTask
 from envs.tasks.soccer_config import SoccerConfig, soccer_config
 from envs.views.soccer_doc import SSL_SOCCER_DOC, VECTOR_DOC
