@@ -4,9 +4,9 @@
 numpy alone (no matplotlib, no OpenGL): the field with its lines, goals and boundary walls,
 the robots as team-coloured discs with their flat front, a heading mark and their id, the
 ball (a larger dot while it is in the air) and, optionally, the host tracker's estimate as
-hollow rings so that tracking error is visible. The static field is drawn once per field, robot geometry and
-image size and cached; a frame costs a copy of it plus a few small stencils, vectorised over
-the robots (about 0.25 ms at 640 px with twelve robots).
+hollow rings so that tracking error is visible. The static field is drawn once per field,
+robot geometry and image size and cached; a frame costs a copy of it plus a few small
+stencils, vectorised over the robots (about 0.25 ms at 640 px with twelve robots).
 
 :class:`CameraRenderer` wraps :class:`mujoco.Renderer` for a perspective view of the MuJoCo
 scene. On a machine without a display it needs ``MUJOCO_GL=egl`` (or ``osmesa``) in the
