@@ -165,7 +165,7 @@ class _CoreDriver(_Driver):
     def __init__(self, n_blue: int, n_yellow: int, policy: str, seed: int) -> None:
         from envs.core import Core, SimConfig
         from envs.priors import resolve_prior
-        from envs.world import home_poses
+        from envs.scene import home_poses
 
         self.policy = policy
         self._prior = None if policy in SPECIAL_POLICIES else resolve_prior(policy)

@@ -108,7 +108,7 @@ from classical.set_piece import (
     to_robot_frame,
     unit_vector,
 )
-from classical.world import WorldArrays, wrap_angle
+from classical.world_state import WorldArrays, wrap_angle
 from firmware_model.config import FRAME_PERIOD_S, LimitsConfig, RobotConfig
 from firmware_model.packet import RobotCommand
 

@@ -19,7 +19,7 @@ from classical.kick_ball import ball_at, ball_pieces, kick_heading, time_to_trav
 from classical.kick_params import APPROACH_MARGIN_M, KickPlan, PlanParams
 from classical.kick_plan import OVERSHOOT, benchmark_plan, plan
 from classical.motion import reach_time
-from classical.world import WorldArrays, wrap_angle
+from classical.world_state import WorldArrays, wrap_angle
 from firmware_model.config import FRAME_PERIOD_S, KICK_POWER_MAX, RobotConfig
 from firmware_model.packet import KICK_ARM, RobotCommand
 
@@ -103,7 +103,7 @@ class _Seen:
 class DynamicKick:
     """The dynamic ball kick of section 4 as a skill: ``skill(world, row) -> RobotCommand``.
 
-    Every frame it reads the tracker's world (:class:`~classical.world.WorldArrays`) and
+    Every frame it reads the tracker's world (:class:`~classical.world_state.WorldArrays`) and
     picks one of four modes, in this order:
 
     * :data:`APPROACH`, when the ball is just in front of the robot's front

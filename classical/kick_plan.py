@@ -66,7 +66,7 @@ from classical.motion import (
     max_reach,
     max_reach_profile,
 )
-from classical.world import wrap_angle
+from classical.world_state import wrap_angle
 
 __all__ = ["KickPlan", "PlanParams", "benchmark_plan", "plan"]
 

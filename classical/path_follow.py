@@ -11,7 +11,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from classical.world import WorldArrays
+from classical.world_state import WorldArrays
 from firmware_model.config import FRAME_PERIOD_S, LimitsConfig
 
 __all__ = ["PathFollower", "go_to", "limit_change"]

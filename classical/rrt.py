@@ -49,7 +49,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig, FieldConfig
 from classical.path_follow import PathFollower, go_to, limit_change
-from classical.world import WorldArrays
+from classical.world_state import WorldArrays
 from firmware_model.config import FRAME_PERIOD_S, RobotConfig
 
 __all__ = [

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig
 from classical.path_follow import limit_change
-from classical.world import WorldArrays, wrap_angle
+from classical.world_state import WorldArrays, wrap_angle
 from firmware_model.config import (
     FRAME_PERIOD_S,
     KICK_POWER_MAX,

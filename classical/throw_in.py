@@ -52,7 +52,7 @@ from classical.set_piece import (
     to_robot_frame,
     unit_vector,
 )
-from classical.world import WorldArrays, wrap_angle
+from classical.world_state import WorldArrays, wrap_angle
 from firmware_model.config import FRAME_PERIOD_S, RobotConfig
 from firmware_model.packet import RobotCommand
 

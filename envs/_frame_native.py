@@ -3,12 +3,12 @@
 ``frame.c`` runs a whole 1/60 s command frame of a field (:class:`~envs.core.Core`; firmware,
 ball sensor, kicks, ball model, dribbler and ``mj_step1`` / ``mj_step2`` for every physics
 step) in one call. It is compiled together with the firmware's hot path
-(``firmware_model/csrc/firmware.c``, with the firmware's own :data:`~firmware_model._native.
+(``firmware_model/csrc/firmware.c``, with the firmware's own :data:`~firmware_model.native.
 CFLAGS`, so that both give the same bits) against the headers of the installed ``mujoco``
 package, and linked to that package's ``libmujoco`` by absolute path with an rpath to its
 directory: the library the Python bindings have loaded already, found by its soname.
 
-It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`:
+It is built and cached as every C hot path is (:class:`firmware_model.native.NativeLibrary`:
 ``envs/_build/frame_<hash>.so`` or the user cache, built atomically on first use), the hash
 covering the six sources, the whole compiler command (mujoco's paths included) and the mujoco
 version, so that an edit or a mujoco upgrade triggers a rebuild.
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import mujoco
 
-from firmware_model import _native as _fw_native
+from firmware_model import native as _fw_native
 
 __all__ = [
     "PL_MAX_ROBOTS",

@@ -1,7 +1,7 @@
 """Ball physics on top of the MuJoCo world: two-phase deceleration, chip bounces, kicks,
 the dribbler's hold and the geometric ball sensor.
 
-MuJoCo's ball contacts are frictionless (:mod:`envs.world`), so on the floor the ball keeps
+MuJoCo's ball contacts are frictionless (:mod:`envs.scene`), so on the floor the ball keeps
 its horizontal velocity unless something acts on it. :meth:`BallPhysics.pre_step`, called
 once before every ``mj_step``, supplies the rest with a few scalar operations on
 ``memoryview`` s of ``qpos`` / ``qvel`` / ``xfrc_applied`` (no allocation, no NumPy
@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from envs._frame_native import SIM_MAX_ROBOTS, SimBall, SimParams
 from envs.field_config import BallConfig
-from envs.world import World
+from envs.scene import World
 from firmware_model.config import GRAVITY_M_S2, GeometryConfig
 
 __all__ = [
@@ -117,7 +117,7 @@ def ball_sensor(
 
 
 class BallPhysics:
-    """The ball model of one :class:`~envs.world.World`, stepping one ``MjData`` at a time.
+    """The ball model of one :class:`~envs.scene.World`, stepping one ``MjData`` at a time.
 
     Call :meth:`pre_step` once before every ``mj_step`` (then :meth:`dribble` for each robot
     whose dribbler spins), :meth:`kick` when a kicker fires, and :meth:`reset` after

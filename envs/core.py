@@ -60,14 +60,14 @@ import numpy as np
 from envs import _frame_native
 from envs.physics import FieldPhysics, randomized_config, world_for
 from envs.radio_queue import RadioQueue
+from envs.scene import World
 from envs.sim_config import RandomizationConfig, SimConfig
 from envs.vision_batch import BatchVision
-from envs.world import World
-from firmware_model._native import data_address, select_backend
 from firmware_model.firmware import CMD_FIELDS
 from firmware_model.frame import FrameDecoder
+from firmware_model.native import data_address, select_backend
 from host.tracker_batch import BatchTracker
-from host.world import BLUE, YELLOW, BatchWorldArrays
+from host.world_state import BLUE, YELLOW, BatchWorldArrays
 
 __all__ = ["BACKENDS", "Core", "RandomizationConfig", "SimConfig", "field_generators"]
 

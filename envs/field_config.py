@@ -55,11 +55,11 @@ class PhysicsConfig:
             much of an incoming ball).
         contact_stiffness: position stiffness (m/s² per m of penetration) of the ball's and
             the robots' contacts; small, so that restitution comes from the damping term
-            alone (see :func:`envs.world.restitution_solref`).
+            alone (see :func:`envs.scene.restitution_solref`).
         floor_solref: (timeconst, dampratio) of the ball-floor contact: critically damped,
             since bounces are the ball model's (:mod:`envs.ball`).
         reflected_rotor_inertia: add the motor rotors' inertia seen at the wheels to the
-            robot joints as armature (see :mod:`envs.world` for the isotropic
+            robot joints as armature (see :mod:`envs.scene` for the isotropic
             approximation).
         wheel_viscous_loss: apply :attr:`~firmware_model.config.TractionConfig.
             viscous_loss_n_s_m` natively through the wheel actuators' velocity bias.

@@ -1,7 +1,7 @@
 """One field's physics for :class:`envs.core.Core`: MuJoCo data, firmware, ball model.
 
 A :class:`FieldPhysics` owns what one field needs to run its command frame's physics
-steps: the ``MjData`` of a compiled :class:`~envs.world.World` (fields share one
+steps: the ``MjData`` of a compiled :class:`~envs.scene.World` (fields share one
 ``MjModel`` unless domain randomisation rebuilt theirs), the robots'
 :class:`~firmware_model.firmware.Firmware` bound to that data and to the field's command
 rows, the :class:`~envs.ball.BallPhysics` model and, for the C backend, the ``sim_context``
@@ -30,7 +30,7 @@ import numpy as np
 
 from envs import _frame_native
 from envs.ball import BallPhysics
-from envs.world import World
+from envs.scene import World
 from firmware_model.firmware import Firmware
 
 __all__ = ["FieldPhysics", "randomized_config", "world_for"]

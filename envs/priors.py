@@ -1,7 +1,7 @@
 """Residual priors and drivers: the named priors, their reset, actions to commands.
 
 A *prior* is any callable ``prior(world, row) -> RobotCommand`` mapping the tracker's world
-(:class:`~host.world.WorldArrays`) and a robot's row in it to a wire command; the classical
+(:class:`~host.world_state.WorldArrays`) and a robot's row in it to a wire command; the classical
 skills of ``classical/`` plug in here, and so does any scripted policy. With a prior, the
 agent's action is a *residual*: the command sent is
 ``action_to_command(prior_action + residual_scale * action)`` where ``prior_action`` is the
@@ -33,7 +33,7 @@ from host.action import (
     actions_to_commands,
     command_to_action,
 )
-from host.world import WorldArrays
+from host.world_state import WorldArrays
 
 _isfinite = math.isfinite
 
@@ -91,11 +91,11 @@ def reset_prior(prior: Prior | None, target: np.ndarray | None) -> None:
 
 def known_priors() -> dict[str, Callable[[], Prior]]:
     """Name -> factory of every named prior: the simple ones here and the classical skills
-    (``classical.skills.SKILLS``, when present). A factory returns a fresh prior, so that
+    (``classical.registry.SKILLS``, when present). A factory returns a fresh prior, so that
     stateful skills never share state between envs."""
     out: dict[str, Callable[[], Prior]] = {name: (lambda p=p: p) for name, p in PRIORS.items()}
     try:
-        from classical.skills import SKILLS
+        from classical.registry import SKILLS
     except ImportError:  # the classical skills are optional at this layer
         return out
     out.update(SKILLS)

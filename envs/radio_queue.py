@@ -40,9 +40,9 @@ import functools
 import numpy as np
 
 from envs import _frame_native
-from firmware_model._native import data_address
 from firmware_model.firmware import CMD_FIELDS, _stage_numpy
 from firmware_model.frame import FRAME_BITS, FrameDecoder, encode_frame
+from firmware_model.native import data_address
 from firmware_model.radio import BatchRadio, flip_bits
 from host.action import command_rows_to_commands, command_to_row
 

@@ -34,12 +34,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from envs.field_config import FieldConfig
-from envs.world import TEAM_RGBA
-from host.world import BLUE, BatchWorldArrays, WorldArrays
+from envs.scene import TEAM_RGBA
+from host.world_state import BLUE, BatchWorldArrays, WorldArrays
 
 if TYPE_CHECKING:
     from envs.core import Core
-    from envs.world import World
+    from envs.scene import World
 
 __all__ = [
     "COLORS",
@@ -79,7 +79,7 @@ COLORS: dict[str, RGB] = {
     "estimate_yellow": _lighten(_rgb(TEAM_RGBA["yellow"]), 0.6),
     "estimate_ball": (255, 0, 255),
 }
-"""The top-down palette (uint8 RGB). Team colours are the MJCF's (:data:`~envs.world.TEAM_RGBA`)."""
+"""The top-down palette (uint8 RGB). Team colours are the MJCF's (:data:`~envs.scene.TEAM_RGBA`)."""
 
 _TEAM_KEYS = ("blue", "yellow")  # indexed by the host's team codes BLUE = 0, YELLOW = 1
 
@@ -245,7 +245,7 @@ def _static_image(field: FieldConfig, p: FieldProjection) -> NDArray[np.uint8]:
     img[rect(-ex, ex, -ey, ey)] = COLORS["wall"]
     img[rect(-ix, ix, -iy, iy)] = COLORS["field"]
 
-    # field lines (their outer edges on the playing area's border, as in envs.world)
+    # field lines (their outer edges on the playing area's border, as in envs.scene)
     w = f.line_width_m
     hl, hw = f.half_length_m, f.half_width_m
     line = np.zeros((p.height, p.width), dtype=bool)

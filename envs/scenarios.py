@@ -30,6 +30,7 @@ import numpy as np
 
 from envs.field_config import FieldConfig
 from envs.priors import sample_range
+from envs.scene import home_poses
 from envs.tasks.referee import (  # re-exported: the referee's geometry lives there
     BALL_IN_PLAY,
     GOAL_NEG_X,
@@ -42,10 +43,9 @@ from envs.tasks.referee import (  # re-exported: the referee's geometry lives th
     restart_placement,
     touch_line_crossing,
 )
-from envs.world import home_poses
 from firmware_model.config import KICK_POWER_MAX
 from firmware_model.packet import KICK_ARM, RobotCommand
-from host.world import BLUE, WorldArrays
+from host.world_state import BLUE, WorldArrays
 
 __all__ = [
     "BALL_IN_PLAY",
@@ -246,7 +246,7 @@ def sample_kickoff(
     jitter_m: float,
     yaw_jitter_rad: float,
 ) -> Layout:
-    """The kick-off formation (:func:`envs.world.home_poses`) with uniform jitter.
+    """The kick-off formation (:func:`envs.scene.home_poses`) with uniform jitter.
 
     Each robot moves by up to ``jitter_m`` in x and y and turns by up to ``yaw_jitter_rad``,
     then is pushed back into its own half (blue: x < 0) and out of the centre circle, so
@@ -467,7 +467,7 @@ class OpenPlayPlayer:
         goal_half_width_m: half the goal's width.
         shot_power: Table 2 power of a shot.
         home_y: kick-off y per team (blue, yellow) and team index (from
-            :func:`envs.world.home_poses`).
+            :func:`envs.scene.home_poses`).
         goalie_offset_m: goalie's distance in front of its goal line.
         support_distance_m: supporters' distance behind the ball.
         support_margin_m: supporters keep this far inside the goal lines.

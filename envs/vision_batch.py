@@ -67,7 +67,7 @@ import numpy as np
 
 from envs import _frame_native
 from envs.vision import VisionConfig
-from firmware_model._native import data_address, select_backend
+from firmware_model.native import data_address, select_backend
 
 __all__ = ["BACKENDS", "BatchVision", "VisionFrames"]
 

@@ -95,15 +95,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from firmware_model import _native, kinematics
-from firmware_model._native import (
-    BUFFER_FIELDS,
-    CMD_FIELDS,
-    Buffers,
-    Params,
-    data_address,
-    select_backend,
-)
+from firmware_model import kinematics, native
 from firmware_model.config import (
     ANGULAR_SPEED_MAX_DEG_S,
     DIRECTION_STEPS,
@@ -112,6 +104,14 @@ from firmware_model.config import (
     PHYSICS_DT_S,
     SPEED_MAX_MM_S,
     RobotConfig,
+)
+from firmware_model.native import (
+    BUFFER_FIELDS,
+    CMD_FIELDS,
+    Buffers,
+    Params,
+    data_address,
+    select_backend,
 )
 from firmware_model.packet import RobotCommand
 
@@ -454,7 +454,7 @@ class Firmware:
     def _select_backend(self, backend: str) -> str:
         if backend == "numpy":
             return "numpy"
-        self._lib = select_backend(backend, _native.load, "firmware C hot path", stacklevel=3)
+        self._lib = select_backend(backend, native.load, "firmware C hot path", stacklevel=3)
         return "numpy" if self._lib is None else "c"
 
     def _refresh_pointers(self) -> None:

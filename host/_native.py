@@ -8,8 +8,8 @@
 * ``action_batch.c``: :func:`host.action.actions_to_command_rows` (``act_rows``; constants
   struct :class:`ActionParams`).
 
-It is built and cached as every C hot path is (:class:`firmware_model._native.NativeLibrary`,
-:data:`~firmware_model._native.CFLAGS` with ``-ffp-contract=off``, plus ``-fno-math-errno``
+It is built and cached as every C hot path is (:class:`firmware_model.native.NativeLibrary`,
+:data:`~firmware_model.native.CFLAGS` with ``-ffp-contract=off``, plus ``-fno-math-errno``
 so that ``sqrt`` compiles to one instruction; errno is never read): on first use into
 ``host/_build/host_<hash>.so``, the hash covering all ``csrc`` sources, the compiler and its
 flags, or into the user cache when ``host/`` is not writable. :func:`load` checks every
@@ -17,7 +17,7 @@ struct's size against the library's ``*_size()``; each hot path checks the heade
 it relies on (:func:`check_constants`) when it first asks for its function, and keeps its
 NumPy reference as the fallback: the host needs no compiler.
 
-:func:`data_address` (from :mod:`firmware_model._native`) is the per-call way to an array's
+:func:`data_address` (from :mod:`firmware_model.native`) is the per-call way to an array's
 data pointer: ``ndarray.ctypes.data`` costs about a microsecond, a plain read of the pointer
 a tenth of that.
 """
@@ -27,7 +27,7 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 
-from firmware_model._native import (
+from firmware_model.native import (
     CFLAGS,
     NativeBuildError,
     NativeLibrary,

@@ -42,7 +42,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from firmware_model._native import CMD_FIELDS, ProcessKernel, data_address
 from firmware_model.config import (
     ANGULAR_SPEED_MAX_DEG_S,
     DIRECTION_STEPS,
@@ -51,6 +50,7 @@ from firmware_model.config import (
     ROBOT_ID_MAX,
     SPEED_MAX_MM_S,
 )
+from firmware_model.native import CMD_FIELDS, ProcessKernel, data_address
 from firmware_model.packet import (
     _SATURATE,
     _TIE_BAND,

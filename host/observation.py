@@ -54,11 +54,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from classical.field import FieldConfig
-from firmware_model._native import BACKENDS as BACKENDS  # the backends of build_observations_batch
-from firmware_model._native import ProcessKernel, data_address
+from firmware_model.native import BACKENDS as BACKENDS  # the backends of build_observations_batch
+from firmware_model.native import ProcessKernel, data_address
 from host import _native
 from host.action import ACTION_LATERAL, ACTION_SIZE
-from host.world import BALL_COLUMNS, BLUE, ROBOT_COLUMNS, BatchWorldArrays, WorldArrays
+from host.world_state import BALL_COLUMNS, BLUE, ROBOT_COLUMNS, BatchWorldArrays, WorldArrays
 
 _FIELD = FieldConfig()
 

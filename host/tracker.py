@@ -3,7 +3,7 @@
 :class:`Tracker` is the one-field view (``K = 1``) of :class:`host.tracker_batch.BatchTracker`,
 the tracker written once over arrays (its module docstring states the models, gates, resets,
 timeouts and entry checks). What the view adds is the host's side of SSL-Vision: it takes
-:class:`host.world.Detection` frames (decoded by :mod:`host.vision_io`, or the simulator's
+:class:`host.world_state.Detection` frames (decoded by :mod:`host.vision_io`, or the simulator's
 vision model) whose robots come by team and id, in any number, from several cameras. Its
 rows are every (team, id) slot, blue then yellow, each by id; :meth:`Tracker.world_arrays`
 reports the slots ever seen. Ids above ``max_robot_id`` and repeated ids within a frame are
@@ -19,7 +19,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from host.tracker_batch import _COUNTERS, BatchTracker, TrackerConfig
-from host.world import BLUE, YELLOW, Detection, WorldArrays, WorldState
+from host.world_state import BLUE, YELLOW, Detection, WorldArrays, WorldState
 
 __all__ = ["Tracker", "TrackerConfig"]
 

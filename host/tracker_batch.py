@@ -4,7 +4,7 @@ The paper (section 3.1): "The Rserver module receives the data sent from the SSL
 system and compensates the positions of the ball and robots by using the Kalman Filter in
 the tracker submodule." :class:`BatchTracker` is that tracker, written once over arrays of
 ``K`` fields with the same ``n`` robot rows; :class:`host.tracker.Tracker` is its one-field
-view fed with :class:`host.world.Detection` frames. It answers the world at any time,
+view fed with :class:`host.world_state.Detection` frames. It answers the world at any time,
 predicting every track from its last capture time to the time asked for: that prediction
 compensates the vision latency and carries a track through missed detections.
 
@@ -90,11 +90,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from classical.field import BallConfig
-from firmware_model._native import select_backend
 from firmware_model.config import ROBOT_ID_MAX
+from firmware_model.native import select_backend
 from host import _native
 from host._native import FRAME_FIELDS, QUERY_FIELDS, TRACKER_POINTERS
-from host.world import BLUE, YELLOW, BatchWorldArrays
+from host.world_state import BLUE, YELLOW, BatchWorldArrays
 
 __all__ = ["BACKENDS", "BatchTracker", "TrackerConfig"]
 
@@ -394,8 +394,9 @@ class BatchTracker:
             config: parameters; ``TrackerConfig()`` (RC2021 figures) when None.
             n_fields: ``K``, at least 1.
             robot_ids: (n,) wire ids of the robot rows, each in ``0..max_robot_id``.
-            robot_team: (n,) :data:`host.world.BLUE` or :data:`host.world.YELLOW` per row;
-                the rows must list blue then yellow, each team by increasing id.
+            robot_team: (n,) :data:`host.world_state.BLUE` or
+                :data:`host.world_state.YELLOW` per row; the rows must list blue then
+                yellow, each team by increasing id.
             backend: ``"c"``, ``"numpy"`` or ``"auto"`` (C if it compiles, else NumPy with
                 a :class:`RuntimeWarning`); see the module docstring.
             n_cameras: camera clocks per field (``camera`` of :meth:`update` indexes them).

@@ -50,7 +50,7 @@ from host.proto.checks import (
 from host.proto.ssl_vision_detection_pb2 import SSL_DetectionFrame, SSL_DetectionRobot
 from host.proto.ssl_vision_geometry_pb2 import SSL_GeometryData
 from host.proto.ssl_vision_wrapper_pb2 import SSL_WrapperPacket
-from host.world import Detection
+from host.world_state import Detection
 
 if TYPE_CHECKING:
     from google.protobuf.internal.containers import RepeatedCompositeFieldContainer

@@ -8,7 +8,7 @@
  * both backends give the same bits. The structs are mirrored by ctypes in
  * envs/_frame_native.py; sim_*_size() let Python check the layout at load time.
  *
- * Layout of the world (envs/world.py): robot k has qpos[3k:3k+3] = world (x, y, yaw),
+ * Layout of the world (envs/scene.py): robot k has qpos[3k:3k+3] = world (x, y, yaw),
  * qvel[3k:3k+3] = world (vx, vy, omega) and ctrl[4k:4k+4]; the ball's free joint follows.
  */
 #ifndef ENVS_FRAME_H

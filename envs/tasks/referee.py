@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from envs.field_config import FieldConfig
-from host.world import BLUE, YELLOW
+from host.world_state import BLUE, YELLOW
 
 __all__ = [
     "BALL_IN_PLAY",

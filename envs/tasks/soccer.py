@@ -19,9 +19,9 @@ import numpy as np
 
 from envs import scenarios as S
 from envs.priors import Prior, reset_prior, resolve_prior
+from envs.scene import home_poses
 from envs.tasks import referee as R
 from envs.tasks.soccer_config import SoccerConfig
-from envs.world import home_poses
 from firmware_model.firmware import CMD_FIELDS
 from host.action import (
     ACTION_SIZE,
@@ -31,7 +31,7 @@ from host.action import (
     command_to_row,
 )
 from host.observation import ObservationSpec, build_observations_batch
-from host.world import BLUE, TEAMS, YELLOW, BatchWorldArrays
+from host.world_state import BLUE, TEAMS, YELLOW, BatchWorldArrays
 
 __all__ = ["TERMS", "SoccerTask"]
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from envs import scenarios as S
-from host.world import TEAMS
+from host.world_state import TEAMS
 
 __all__ = [
     "GOAL_MODES",

@@ -31,7 +31,7 @@ from envs.tasks.soccer_config import SoccerConfig, soccer_config
 from envs.views.soccer_doc import SSL_SOCCER_DOC, VECTOR_DOC
 from firmware_model.config import FRAME_RATE_HZ
 from host.action import ACTION_SIZE, ActionConfig
-from host.world import BatchWorldArrays
+from host.world_state import BatchWorldArrays
 
 __all__ = ["SSLSoccerEnv", "SoccerVectorEnv"]
 

@@ -76,7 +76,7 @@ SSL_SOCCER_DOC = """RoboCup SSL multi-robot soccer on the full simulated loop (p
     Not enforced: the kicker's double touch, defenders' distance when yellow is controlled.
 
     ``"open_play"``: a kick-off layout (:func:`envs.scenarios.sample_kickoff`: formation of
-    :func:`envs.world.home_poses` with ``kickoff_jitter_m`` / ``kickoff_yaw_jitter_rad``
+    :func:`envs.scene.home_poses` with ``kickoff_jitter_m`` / ``kickoff_yaw_jitter_rad``
     jitter, own halves, outside the centre circle), up to 6v6, blue attacking +x. Default
     drivers: :class:`~envs.scenarios.OpenPlayPlayer` (goalie on the goal line tracking the
     ball's y, attacker = closest field player, supporters). The referee (ground truth, end

@@ -3,7 +3,7 @@
  *
  * Mirrors firmware_model/firmware.py (the NumPy backend, which is the reference): the same
  * operations in the same order, so that both backends give the same bits. The structs are
- * mirrored by ctypes in firmware_model/_native.py; fw_params_size() and fw_buffers_size()
+ * mirrored by ctypes in firmware_model/native.py; fw_params_size() and fw_buffers_size()
  * let Python check the layout at load time.
  *
  * Arrays are C-contiguous, robot-major: wheel k of robot i is element 4 * i + k.

@@ -31,10 +31,10 @@ from classical.circle_pass import (
     to_robot_frame,
 )
 from classical.field import BallConfig
+from classical.registry import SKILLS
 from classical.rrt import FRAME_PERIOD_S
-from classical.skills import SKILLS
 from classical.throw_in import GO, TraditionalThrowIn
-from classical.world import WorldArrays
+from classical.world_state import WorldArrays
 from firmware_model.config import LimitsConfig, RobotConfig
 from firmware_model.firmware import straight_kick_speed
 from firmware_model.packet import RobotCommand

@@ -31,8 +31,8 @@ from classical.motion import (
     max_reach,
     max_reach_profile,
 )
-from classical.skills import SKILLS
-from classical.world import WorldArrays
+from classical.registry import SKILLS
+from classical.world_state import WorldArrays
 from envs.core import SimConfig
 from firmware_model.config import KICK_POWER_MAX, LimitsConfig, radio_preset
 from firmware_model.packet import KICK_ARM, RobotCommand

@@ -20,7 +20,7 @@ from classical.rrt import (
     shrink_at,
     world_obstacles,
 )
-from classical.world import WorldArrays
+from classical.world_state import WorldArrays
 from firmware_model.config import LimitsConfig
 
 BOUNDS = (-3.0, -2.0, 3.0, 2.0)

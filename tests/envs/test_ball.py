@@ -16,7 +16,7 @@ from envs.ball import (
     straight_kick_velocity,
 )
 from envs.field_config import BallConfig, FieldConfig, ball_preset
-from envs.world import World
+from envs.scene import World
 from firmware_model.config import GeometryConfig
 
 R = BallConfig().radius_m

@@ -15,11 +15,11 @@ import pytest
 from envs import _frame_native
 from envs.ball import BallPhysics, ball_sensor
 from envs.core import Core, RandomizationConfig, SimConfig
+from envs.scene import World
 from envs.vision import VisionConfig
-from envs.world import World
-from firmware_model._native import Buffers, Params
 from firmware_model.config import RadioConfig, RobotConfig, radio_preset
 from firmware_model.firmware import Firmware
+from firmware_model.native import Buffers, Params
 from firmware_model.packet import KICK_ARM, KICK_CHIP, KICK_FORCED, RobotCommand
 from host.action import command_to_row
 from tests.native import needs_c

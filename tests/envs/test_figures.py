@@ -16,7 +16,7 @@ import pytest
 
 from envs.ball import BallPhysics
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig, ball_preset
-from envs.world import World
+from envs.scene import World
 
 
 def test_field_2015_rules() -> None:

@@ -17,7 +17,7 @@ from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, env, parallel_env
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig
 from host.observation import ObservationSpec, build_observations
-from host.world import BLUE
+from host.world_state import BLUE
 
 FIELD = FieldConfig()
 HL, HW = FIELD.half_length_m, FIELD.half_width_m

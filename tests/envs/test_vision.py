@@ -16,7 +16,7 @@ from envs.vision import VisionConfig
 from envs.vision_batch import BatchVision, VisionFrames
 from host.tracker import Tracker
 from host.vision_io import detection_to_wrapper, wrapper_to_detection
-from host.world import Detection
+from host.world_state import Detection
 
 DT = 1.0 / 60.0
 N_ROBOTS = 12

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from firmware_model import _native, kinematics
+from firmware_model import kinematics, native
 from firmware_model.config import (
     ANGULAR_SPEED_MAX_DEG_S,
     COMMAND_BYTES,
@@ -111,7 +111,7 @@ def test_watchdog_stops_the_robot_at_the_sixth_missed_frame(backend: str) -> Non
     assert CFG.communication.watchdog_frames == 6
     try:
         fw = Firmware(1, backend=backend)
-    except _native.NativeBuildError:
+    except native.NativeBuildError:
         pytest.skip("no C build")
     plant = RigidBodyPlant(1, dt=fw.physics_dt)
     fw.receive([RobotCommand(robot_id=0, speed=1000, dribble=10)])

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from firmware_model import _native, kinematics
+from firmware_model import kinematics, native
 from firmware_model.config import GRAVITY_M_S2, RobotConfig, with_overrides
 from firmware_model.firmware import Firmware, kick_speed_table
 from firmware_model.packet import RobotCommand
@@ -20,8 +20,8 @@ FRAME_STEPS = 10  # physics steps per 1/60 s frame at the default 600 Hz
 
 def _c_available() -> bool:
     try:
-        _native.load()
-    except _native.NativeBuildError:
+        native.load()
+    except native.NativeBuildError:
         return False
     return True
 
@@ -153,13 +153,13 @@ def test_bind_validation():
 
 def test_auto_falls_back_to_numpy_with_a_warning(monkeypatch):
     def broken():
-        raise _native.NativeBuildError("no compiler here")
+        raise native.NativeBuildError("no compiler here")
 
-    monkeypatch.setattr(_native, "load", broken)
+    monkeypatch.setattr(native, "load", broken)
     with pytest.warns(RuntimeWarning, match="NumPy backend"):
         fw = Firmware(2, backend="auto")
     assert fw.backend == "numpy"
-    with pytest.raises(_native.NativeBuildError):
+    with pytest.raises(native.NativeBuildError):
         Firmware(2, backend="c")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -168,9 +168,9 @@ def test_auto_falls_back_to_numpy_with_a_warning(monkeypatch):
 
 @pytest.mark.skipif(not C_OK, reason="no C build")
 def test_native_library_is_cached_by_source_hash():
-    path = _native.library_path()
-    assert path.is_file() and path.name == f"firmware_{_native.FIRMWARE.digest()}.so"
-    assert _native.load() is _native.load()
+    path = native.library_path()
+    assert path.is_file() and path.name == f"firmware_{native.FIRMWARE.digest()}.so"
+    assert native.load() is native.load()
 
 
 # ------------------------------------------------------------------ C and NumPy agree

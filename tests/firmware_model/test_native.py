@@ -1,4 +1,4 @@
-"""The native-library loader every C hot path shares (firmware_model._native)."""
+"""The native-library loader every C hot path shares (firmware_model.native)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from firmware_model import _native
-from firmware_model._native import (
+from firmware_model import native
+from firmware_model.native import (
     NativeBuildError,
     NativeLibrary,
     ProcessKernel,
@@ -47,7 +47,7 @@ class Pair(ctypes.Structure):
 
 
 def _configure(lib: ctypes.CDLL) -> None:
-    _native.bind(lib, {"toy_sum": (ctypes.c_double, [ctypes.c_void_p])})
+    native.bind(lib, {"toy_sum": (ctypes.c_double, [ctypes.c_void_p])})
     check_sizes(lib, ToyError, {"toy_pair_size": ctypes.sizeof(Pair)})
 
 
@@ -201,7 +201,7 @@ def test_data_address_matches_ctypes():
     arrays = (base, base[1:, ::2, 1], base.T, base[::-1], np.zeros(0), np.ones(3, bool), frozen)
     for a in arrays:
         assert data_address(a) == a.ctypes.data
-    assert data_address is not _native._slow_address  # the fast reader passed its probes here
+    assert data_address is not native._slow_address  # the fast reader passed its probes here
 
 
 def test_every_library_error_is_a_native_build_error():

@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from firmware_model import _native
+from firmware_model import native
 from firmware_model.config import radio_preset
 from firmware_model.firmware import (
     Firmware,
@@ -24,8 +24,8 @@ from firmware_model.radio import RadioChannel
 
 def _backends() -> list[str]:
     try:
-        _native.load()
-    except _native.NativeBuildError:
+        native.load()
+    except native.NativeBuildError:
         return ["numpy"]
     return ["numpy", "c"]
 
@@ -178,7 +178,7 @@ def test_unsequenced_commands_are_unchecked_and_bad_sequences_raise() -> None:
 @pytest.mark.skipif("c" not in BACKENDS, reason="no C compiler")
 def test_c_and_numpy_stage_agree() -> None:
     rng = np.random.default_rng(5)
-    stage = _bind_stage(_native.load())
+    stage = _bind_stage(native.load())
     for _ in range(300):
         m, n = int(rng.integers(1, 4)), int(rng.integers(1, 9))
         rows = rng.integers(-5, 300, (m, n, 8)).astype(np.int32)

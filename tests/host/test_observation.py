@@ -10,7 +10,7 @@ import pytest
 from firmware_model.packet import RobotCommand
 from host.action import ACTION_LATERAL, ActionConfig, action_to_command, command_to_action
 from host.observation import ObservationSpec, build_observations
-from host.world import BLUE, YELLOW, WorldArrays
+from host.world_state import BLUE, YELLOW, WorldArrays
 
 
 def random_world(rng: np.random.Generator, n_blue: int, n_yellow: int) -> WorldArrays:

@@ -19,7 +19,7 @@ from host.observation import (
     build_observations,
     build_observations_batch,
 )
-from host.world import BLUE, YELLOW, BatchWorldArrays
+from host.world_state import BLUE, YELLOW, BatchWorldArrays
 
 K = 7
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from host.tracker import Tracker, TrackerConfig
-from host.world import Detection, WorldState, wrap_angle
+from host.world_state import Detection, WorldState, wrap_angle
 
 DT = 1.0 / 60.0
 RC2021 = TrackerConfig()

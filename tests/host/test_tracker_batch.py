@@ -15,7 +15,7 @@ import pytest
 from host import _native
 from host.tracker import Tracker, TrackerConfig
 from host.tracker_batch import BatchTracker, py_hypot
-from host.world import BLUE, YELLOW, BatchWorldArrays, Detection
+from host.world_state import BLUE, YELLOW, BatchWorldArrays, Detection
 
 
 def _c_available() -> bool:

@@ -11,7 +11,7 @@ import pytest
 
 from host import _native
 from host.tracker import Tracker, TrackerConfig
-from host.world import Detection
+from host.world_state import Detection
 
 
 def _c_available() -> bool:

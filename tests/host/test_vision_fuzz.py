@@ -22,7 +22,7 @@ from host.vision_io import (
     VisionSender,
     detection_to_wrapper,
 )
-from host.world import Detection
+from host.world_state import Detection
 
 N_DATAGRAMS = 100_000
 N_LOGS = 1_000

@@ -30,7 +30,7 @@ from host.vision_io import (
     detection_to_wrapper,
     wrapper_to_detection,
 )
-from host.world import Detection
+from host.world_state import Detection
 
 T0 = 1000.0
 DT = 1.0 / 60.0

@@ -29,7 +29,7 @@ from host.vision_io import (
     detection_to_wrapper,
     wrapper_to_detection,
 )
-from host.world import Detection
+from host.world_state import Detection
 
 
 def make_detection(rng: np.random.Generator, t: float = 12.5, frame: int = 7) -> Detection:

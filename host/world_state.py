@@ -1,11 +1,11 @@
 """The world-state vocabulary, re-exported for the host.
 
-The vocabulary lives in :mod:`classical.world` (DESIGN.md: the skills read it and may not
+The vocabulary lives in :mod:`classical.world_state` (DESIGN.md: the skills read it and may not
 import ``host``); the host's tracker, observation builder and SSL-Vision I/O use it through
 this module.
 """
 
-from classical.world import (
+from classical.world_state import (
     BALL_COLUMNS,
     BLUE,
     ROBOT_COLUMNS,

@@ -67,7 +67,7 @@ from numpy.typing import NDArray
 
 from envs import constants as C
 from envs.field_config import BallConfig, FieldConfig, PhysicsConfig
-from envs.world_geometry import HIDDEN_RGBA, add_field, hull_vertices
+from envs.scene_geometry import HIDDEN_RGBA, add_field, hull_vertices
 from firmware_model import kinematics
 from firmware_model.config import GRAVITY_M_S2, RobotConfig
 from firmware_model.plant import reflected_rotor_mass

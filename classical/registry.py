@@ -3,7 +3,7 @@
 Every skill is a class whose instances are priors/drivers for the envs (``envs.priors``):
 ``skill.reset(target)`` at the start of an episode (``target``: the point G to kick to, or
 the receiver's position for a pass), then ``skill(world, row) -> RobotCommand`` once a frame,
-reading only the tracker's world (:class:`classical.world.WorldArrays`) and the shared
+reading only the tracker's world (:class:`classical.world_state.WorldArrays`) and the shared
 configs. The same objects run on the host.
 """
 

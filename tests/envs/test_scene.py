@@ -18,7 +18,7 @@ from envs.field_config import (
     ball_preset,
     default_config,
 )
-from envs.world import World, build_world, home_poses
+from envs.scene import World, build_world, home_poses
 from firmware_model import kinematics
 from firmware_model.config import GRAVITY_M_S2, RobotConfig
 

@@ -1,4 +1,4 @@
-"""The static geometry of the simulated world, for :mod:`envs.world`'s ``MjSpec`` builder:
+"""The static geometry of the simulated world, for :mod:`envs.scene`'s ``MjSpec`` builder:
 the robot's hull (a cylinder cut by the flat front's chord), and the field (:func:`add_field`:
 the floor, the markings as one mesh of flat prisms, the boxes of the outer walls and the
 goals), all from the shared configs.
