@@ -2,6 +2,20 @@
 
 Subcommands are registered in :data:`COMMANDS`; each lives in its own module and is imported
 only when it runs, so that ``dragons bench`` does not pay for torch.
+
+**Errors.** Every failure ends with one line on stderr, ``dragons <command>: error: <what>``
+naming the argument or the problem, and a non-zero exit status, never a traceback:
+
+* a bad argument (argparse's errors, the ranges of :data:`VALIDATION`, an output path of
+  :data:`OUTPUTS` that cannot be written) exits 2 before anything runs;
+* an expected failure while running (:data:`EXPECTED`: ``ValueError`` with
+  ``train.checkpoint.CheckpointError`` and :class:`UsageError`, ``OSError``) exits 2;
+* anything else is a bug: one line ``dragons <command>: internal error: <type>: <message>
+  (rerun with --debug for the traceback)``, exit 1;
+* Ctrl-C: ``dragons <command>: interrupted``, exit 130.
+
+``dragons --debug ...`` (or ``--debug`` after the command, or ``DRAGONS_DEBUG=1``) lets
+exceptions through with their traceback.
 """
 
 from __future__ import annotations
@@ -9,8 +23,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import NoReturn
 
 # name -> (module, help). Each module defines ``add_arguments(parser)`` and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -60,6 +77,46 @@ VALIDATION: dict[str, tuple[tuple[str, tuple[Callable[[object], bool], str]], ..
 naming the argument, before anything runs."""
 
 
+OUTPUTS: dict[str, tuple[tuple[str, str], ...]] = {
+    "demo": (("out", "dir"),),
+    "bench": (("json", "file"),),
+    "evaluate": (("json", "file"), ("out", "dir")),
+    "table4": (("json", "file"), ("out", "dir")),
+    "kicktable": (("json", "file"), ("out", "dir")),
+    "render": (("out", "file"),),
+}
+"""Per subcommand: ``(dest, "file" | "dir")`` for each output path, checked before anything
+runs (:func:`check_output`), so that a long run never fails at its last step."""
+
+
+class UsageError(ValueError):
+    """Bad input found while a command runs (an unknown name, a keyword the env refuses); the
+    message names the argument. Exit status 2, one line, no traceback."""
+
+
+EXPECTED: tuple[type[BaseException], ...] = (ValueError, OSError)
+"""Exceptions that mean bad input or an unusable path (exit 2). ``TypeError`` and
+``KeyError`` are not here: where they mean bad input (an unknown env keyword), the command
+turns them into a :class:`UsageError` naming the argument; anywhere else they are bugs."""
+
+
+def check_output(path: Path, kind: str) -> str | None:
+    """Why ``path`` cannot be written as a ``kind`` (``"file"`` or ``"dir"``), or None.
+
+    The path itself must not be of the other kind; its nearest existing ancestor must be a
+    writable directory (the missing ones are created when the command writes)."""
+    if path.exists() and path.is_dir() != (kind == "dir"):
+        return f"{str(path)!r} is a {'directory' if path.is_dir() else 'file'}, not a {kind}"
+    parent = path.absolute().parent if kind == "file" or not path.exists() else path.absolute()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        return f"{str(path)!r} cannot be created: {str(parent)!r} is a file, not a directory"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"{str(path)!r} cannot be written: no write permission in {str(parent)!r}"
+    return None
+
+
 def validate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     """Check the parsed arguments of ``args.command`` against :data:`VALIDATION`; exit
     through ``parser.error`` (status 2, the argument named) at the first bad value."""
@@ -71,26 +128,74 @@ def validate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
             if isinstance(v, bool) or not ok(v):
                 flag = "--" + dest.replace("_", "-")
                 parser.error(f"argument {flag}: {v!r} is not {what}")
+    for dest, kind in OUTPUTS.get(args.command, ()):
+        value = getattr(args, dest, None)
+        why = None if value is None else check_output(Path(value), kind)
+        if why is not None:
+            parser.error(f"argument --{dest.replace('_', '-')}: {why}")
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line (``prog: error: message``), no usage."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)}\n")
+
+
+def one_line(text: str) -> str:
+    """``text`` with its line breaks and runs of blanks made single spaces."""
+    return " ".join(str(text).split())
+
+
+def _message(exc: BaseException) -> str:
+    if isinstance(exc, KeyError) and len(exc.args) == 1:
+        return one_line(exc.args[0])
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return one_line(f"{exc.strerror or exc}: {str(exc.filename)!r}")
+    return one_line(str(exc)) or type(exc).__name__
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="dragons",
         description="RoboDragons skill stack: firmware model, simulator, skills, training.",
     )
+    debug_help = "show the traceback of a failure (also DRAGONS_DEBUG=1)"
+    parser.add_argument("--debug", action="store_true", help=debug_help)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(p)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=debug_help)
         p.set_defaults(_module=module, _parser=p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``dragons`` command; returns its exit status (module docstring: Errors).
+
+    Argument errors exit through ``SystemExit(2)`` as argparse does."""
     args = build_parser().parse_args(argv)
     validate(args, args._parser)
-    return int(args._module.run(args) or 0)
+    if args.debug or os.environ.get("DRAGONS_DEBUG", "") not in ("", "0"):
+        return int(args._module.run(args) or 0)
+    prog = args._parser.prog
+    try:
+        return int(args._module.run(args) or 0)
+    except EXPECTED as exc:
+        print(f"{prog}: error: {_message(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - a bug: one line and how to see it
+        print(
+            f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
+            "(rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":

@@ -25,7 +25,47 @@ from typing import Any
 
 import numpy as np
 
+from baselines.cli import UsageError
+
 SPECIAL = ("zero", "random")
+
+
+def check_env_id(env_id: str) -> None:
+    """Refuse an id that is not in :data:`envs.ENV_IDS` (:class:`UsageError` naming ``--env``)."""
+    from envs import ENV_IDS
+
+    if env_id not in ENV_IDS:
+        raise UsageError(f"--env: unknown env id {env_id!r}; known: {sorted(ENV_IDS)}")
+
+
+def make_env(make, env_kwargs: dict[str, Any], **extra: Any):
+    """``make(**extra, **env_kwargs)``; a keyword or value that the env refuses (its
+    ``TypeError`` / ``ValueError``) becomes a :class:`UsageError` naming ``--env-kwargs``."""
+    if not env_kwargs:
+        return make(**extra)
+    try:
+        return make(**extra, **env_kwargs)
+    except (TypeError, ValueError) as exc:
+        reason = str(exc).split(" was raised from the environment creator")[0]
+        raise UsageError(f"--env-kwargs: {reason}") from exc
+
+
+def load_checked(path: Path, observation_space, action_space, env: str):
+    """A trained policy from ``path`` whose spaces fit the env's (``--skill`` named in the
+    :class:`~train.checkpoint.CheckpointError`)."""
+    from train.checkpoint import CheckpointError, check_spaces, load_policy
+
+    try:
+        model = load_policy(path)
+        check_spaces(model, observation_space, action_space, str(path), env)
+    except CheckpointError as exc:
+        raise CheckpointError(f"--skill: {exc}") from exc
+    return model
+
+
+def is_policy_path(name: str) -> bool:
+    """Whether a skill name means a trained policy (a ``.zip`` name or an existing path)."""
+    return Path(name).suffix == ".zip" or Path(name).exists()
 
 
 def _resolve(name: str, env_id: str, env_kwargs: dict[str, Any]):
@@ -35,25 +75,23 @@ def _resolve(name: str, env_id: str, env_kwargs: dict[str, Any]):
     from envs.priors import known_priors
 
     factories = known_priors()
+    if name not in factories and name not in SPECIAL and not is_policy_path(name):
+        raise UsageError(
+            f"--skill: unknown skill {name!r}: not one of {sorted([*SPECIAL, *factories])} "
+            "and not a file"
+        )
     if name in factories:
-        env = gym.make(env_id, prior=factories[name](), **env_kwargs)
+        env = make_env(gym.make, env_kwargs, id=env_id, prior=factories[name]())
         zeros = np.zeros(env.action_space.shape, np.float32)
         return env, lambda obs: zeros
-    env = gym.make(env_id, **env_kwargs)
+    env = make_env(gym.make, env_kwargs, id=env_id)
     if name == "zero":
         zeros = np.zeros(env.action_space.shape, np.float32)
         return env, lambda obs: zeros
     if name == "random":
         return env, lambda obs: env.action_space.sample()
-    path = Path(name)
-    if path.suffix == ".zip" or path.exists():
-        from train.checkpoint import load_policy
-
-        model = load_policy(path)
-        return env, lambda obs: model.predict(obs, deterministic=True)[0]
-    raise ValueError(
-        f"unknown skill {name!r}: not one of {sorted([*SPECIAL, *factories])} and not a file"
-    )
+    model = load_checked(Path(name), env.observation_space, env.action_space, env_id)
+    return env, lambda obs: model.predict(obs, deterministic=True)[0]
 
 
 def evaluate(
@@ -76,6 +114,11 @@ def evaluate(
 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
+    check_env_id(env_id)
+    if env_id == "ssl_soccer_v0":
+        from baselines.evaluate_soccer import evaluate_soccer
+
+        return evaluate_soccer(skills, episodes, seed, env_kwargs or {}, progress)
     results: dict[str, dict[str, Any]] = {}
     for skill in skills:
         env, act = _resolve(skill, env_id, env_kwargs or {})
@@ -163,21 +206,41 @@ def plot(results: dict[str, dict[str, Any]], path: Path) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", required=True, help="a Gymnasium env id of envs.ENV_IDS")
+    parser.add_argument("--env", required=True, help="an env id of envs.ENV_IDS")
     parser.add_argument(
-        "--skill", nargs="+", required=True, help="skill names, zero, random or policy paths"
+        "--skill",
+        nargs="+",
+        required=True,
+        help="skill names, zero, random or policy paths; for ssl_soccer_v0 line-ups such as "
+        "blue_0=circle_pass,yellow=scripted (module docstring)",
     )
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--env-kwargs", type=json.loads, default=None, help="JSON object")
+    parser.add_argument(
+        "--env-kwargs",
+        type=json_object,
+        default=None,
+        help='env keywords as a JSON object, e.g. \'{"scenario": "open_play"}\'',
+    )
     parser.add_argument("--json", type=Path, default=None, help="write the summary here")
     parser.add_argument("--out", type=Path, default=None, help="also write table + plot here")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def json_object(text: str) -> dict[str, Any]:
+    """argparse type of ``--env-kwargs``: a JSON object (else an argparse error)."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not valid JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a JSON object (got a {type(value).__name__})"
+        )
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
-    if args.env_kwargs is not None and not isinstance(args.env_kwargs, dict):
-        raise SystemExit("--env-kwargs must be a JSON object")
     results = evaluate(
         args.env, args.skill, args.episodes, args.seed, args.env_kwargs, not args.no_progress
     )
