@@ -106,7 +106,8 @@ def check_output(path: Path, kind: str) -> str | None:
     The path itself must not be of the other kind; its nearest existing ancestor must be a
     writable directory (the missing ones are created when the command writes)."""
     if path.exists() and path.is_dir() != (kind == "dir"):
-        return f"{str(path)!r} is a {'directory' if path.is_dir() else 'file'}, not a {kind}"
+        what, wanted = ("directory", "file") if path.is_dir() else ("file", "directory")
+        return f"{str(path)!r} is a {what}, not a {wanted}"
     parent = path.absolute().parent if kind == "file" or not path.exists() else path.absolute()
     while not parent.exists():
         parent = parent.parent

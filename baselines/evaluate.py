@@ -6,7 +6,16 @@ Every skill runs the same seeds, so the comparison is paired. A *skill* is
   simple prior such as ``go_to_ball``): it drives the robot as the env's residual prior with a
   zero residual, so the env executes exactly the skill's commands;
 - ``zero`` (a zero action, no prior) or ``random`` (uniform actions from the seeded env);
-- a path to a trained policy (an SB3 ``.zip`` checkpoint), run deterministically.
+- a path to a trained policy (an SB3 ``.zip`` checkpoint), run deterministically; its
+  observation and action shapes must be the env's.
+
+``--env ssl_soccer_v0`` (the PettingZoo env) takes *line-ups* instead, a player per team or
+robot (``blue_0=circle_pass,yellow=scripted``, ``blue=policy.zip``), and ``--env-kwargs``
+picks the scenario (``{"scenario": "open_play"}``): :mod:`baselines.evaluate_soccer`.
+
+Bad input raises a ``ValueError`` naming the argument (:class:`baselines.cli.UsageError`:
+``--env``, ``--skill``, ``--env-kwargs``; :class:`train.checkpoint.CheckpointError`), which
+``dragons`` prints as one line.
 
 Outputs: ``--json PATH`` writes ``{"<skill>": {"episodes": n, "success_rate": x,
 "<metric>": {"mean": m, "std": s}, ...}}`` with the env's numeric ``info`` metrics at episode

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -63,17 +64,81 @@ def test_evaluate_env_kwargs_reach_the_env(tmp_path):
     assert data["pass_error_rad"]["mean"] < 0.05
 
 
-def test_unknown_skill_and_broken_checkpoint_are_refused(tmp_path):
-    with pytest.raises(ValueError, match="unknown skill 'nope'"):
-        main(["evaluate", "--env", "RoboDragons/DynamicKick-v0", "--skill", "nope",
-              "--episodes", "1", "--no-progress"])  # fmt: skip
+def test_unknown_skill_and_broken_checkpoint_are_refused(tmp_path, capsys):
+    """One line on stderr naming the argument, status 2 (test_cli_errors.py has the rest)."""
+    argv = ["evaluate", "--env", "RoboDragons/DynamicKick-v0", "--episodes", "1", "--no-progress"]
+    assert main([*argv, "--skill", "nope"]) == 2
+    assert "error: --skill: unknown skill 'nope'" in capsys.readouterr().err
     broken = tmp_path / "policy.zip"
     broken.write_bytes(b"not a zip at all")
-    from train.checkpoint import CheckpointError
+    assert main([*argv, "--skill", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert "policy.zip' is not an SB3 .zip archive" in err and len(err.splitlines()) == 1
 
-    with pytest.raises(CheckpointError, match="policy.zip"):
-        main(["evaluate", "--env", "RoboDragons/DynamicKick-v0", "--skill", str(broken),
-              "--episodes", "1", "--no-progress"])  # fmt: skip
+
+def test_evaluate_soccer_throw_in_line_ups_are_paired(tmp_path):
+    """ssl_soccer_v0 line-ups: the same seeds give the same starts, so a line-up spelled two
+    ways gives the same numbers; outcome rates and returns are reported."""
+    path = tmp_path / "s.json"
+    argv = ["evaluate", "--env", "ssl_soccer_v0", "--skill", "scripted", "blue=scripted",
+            "blue_0=circle_pass", "zero,yellow=zero", "--episodes", "2", "--seed", "3",
+            "--env-kwargs", '{"max_frames": 90}', "--json", str(path), "--out", str(tmp_path),
+            "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    data = json.loads(path.read_text())
+    assert list(data) == ["scripted", "blue=scripted", "blue_0=circle_pass", "zero,yellow=zero"]
+    assert data["scripted"] == data["blue=scripted"]
+    outcomes = ("success", "foul", "interception", "out_of_play", "max_frames")
+    for row in data.values():
+        assert row["episodes"] == 2
+        rates = [row[f"outcome_{o}"]["mean"] for o in outcomes]
+        assert sum(rates) == pytest.approx(1.0)
+        assert row["success_rate"] == row["outcome_success"]["mean"]
+        assert 1 <= row["frame"]["mean"] <= 90
+        assert set(row) >= {"restarts", "score_blue", "kicker_touched", "pass_distance_m"}
+    zero = data["zero,yellow=zero"]
+    assert zero["outcome_max_frames"]["mean"] == 1.0 and zero["kicker_touched"]["mean"] == 0.0
+    assert {"return_blue", "return_yellow"} <= set(zero)
+    assert (tmp_path / "evaluate.md").read_text().startswith("| skill |")
+    assert (tmp_path / "evaluate.png").stat().st_size > 1000
+
+
+def test_evaluate_soccer_open_play_random_teams(tmp_path):
+    path = tmp_path / "o.json"
+    kwargs = '{"scenario": "open_play", "n_blue": 2, "n_yellow": 2, "max_frames": 40}'
+    argv = ["evaluate", "--env", "ssl_soccer_v0", "--env-kwargs", kwargs, "--skill",
+            "random,yellow=go_to_ball", "--episodes", "2", "--json", str(path),
+            "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    row = json.loads(path.read_text())["random,yellow=go_to_ball"]
+    assert row["outcome_goal"]["mean"] + row["outcome_max_frames"]["mean"] == 1.0
+    assert "return_blue" in row and "return_yellow" not in row
+
+
+def tiny_checkpoint(path: Path, obs_size: int) -> Path:
+    """An untrained SB3 PPO checkpoint with ``(obs_size,)`` observations, 6 actions."""
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    class Boxes(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (6,), np.float32)
+
+    PPO("MlpPolicy", Boxes(), n_steps=8, batch_size=8, device="cpu").save(path)
+    return path
+
+
+def test_evaluate_soccer_policy_per_team(tmp_path):
+    """A checkpoint plays every agent of its team (throw_in: 49 observations per agent)."""
+    pol = tiny_checkpoint(tmp_path / "p.zip", 49)
+    path = tmp_path / "p.json"
+    lineup = f"blue={pol},yellow={pol}"
+    argv = ["evaluate", "--env", "ssl_soccer_v0", "--skill", lineup, "--episodes", "1",
+            "--env-kwargs", '{"max_frames": 20}', "--json", str(path), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    row = json.loads(path.read_text())[lineup]
+    assert row["episodes"] == 1 and {"return_blue", "return_yellow"} <= set(row)
 
 
 def test_table4_json_schema(tmp_path, monkeypatch):
