@@ -8,10 +8,13 @@ naming the argument or the problem, and a non-zero exit status, never a tracebac
 
 * a bad argument (argparse's errors, the ranges of :data:`VALIDATION`, an output path of
   :data:`OUTPUTS` that cannot be written) exits 2 before anything runs;
-* an expected failure while running (:data:`EXPECTED`: ``ValueError`` with
-  ``train.checkpoint.CheckpointError`` and :class:`UsageError`, ``OSError``) exits 2;
-* anything else is a bug: one line ``dragons <command>: internal error: <type>: <message>
-  (rerun with --debug for the traceback)``, exit 1;
+* bad input found while running exits 2: a :class:`UsageError` (its message names the
+  argument: ``--env``, ``--skill``, ``--env-kwargs``), a
+  ``train.checkpoint.CheckpointError``, an ``OSError``; another ``ValueError`` too, with
+  the hint ``(rerun with --debug for the traceback)``;
+* anything else is a bug: ``dragons <command>: internal error: <type>: <message>`` and the
+  hint, exit 1 (``TypeError`` and ``KeyError`` included: where they mean bad input, such as
+  an unknown env keyword, the command turns them into a :class:`UsageError`);
 * Ctrl-C: ``dragons <command>: interrupted``, exit 130.
 
 ``dragons --debug ...`` (or ``--debug`` after the command, or ``DRAGONS_DEBUG=1``) lets
@@ -61,7 +64,7 @@ def _positive(unit: str) -> tuple[Callable[[object], bool], str]:
 _EPISODES, _SEED = ("episodes", _whole(1)), ("seed", _whole(0))
 VALIDATION: dict[str, tuple[tuple[str, tuple[Callable[[object], bool], str]], ...]] = {
     "demo": (_SEED, ("seconds", _positive("s")), _EPISODES),
-    "bench": (("repeats", _whole(1)), ("fields", _whole(1))),
+    "bench": (("repeats", _whole(1)), ("fields", _whole(1)), ("rounds", _whole(1))),
     "evaluate": (_EPISODES, _SEED),
     "table4": (_EPISODES, _SEED),
     "kicktable": (
@@ -94,10 +97,12 @@ class UsageError(ValueError):
     message names the argument. Exit status 2, one line, no traceback."""
 
 
-EXPECTED: tuple[type[BaseException], ...] = (ValueError, OSError)
-"""Exceptions that mean bad input or an unusable path (exit 2). ``TypeError`` and
-``KeyError`` are not here: where they mean bad input (an unknown env keyword), the command
-turns them into a :class:`UsageError` naming the argument; anywhere else they are bugs."""
+def _expected() -> tuple[type[BaseException], ...]:
+    """Exceptions whose message is the whole story (exit 2, no hint): bad input named by the
+    code that found it, a checkpoint refused, a path the system refused."""
+    from train.checkpoint import CheckpointError
+
+    return (UsageError, CheckpointError, OSError)
 
 
 def check_output(path: Path, kind: str) -> str | None:
@@ -181,22 +186,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     validate(args, args._parser)
     if args.debug or os.environ.get("DRAGONS_DEBUG", "") not in ("", "0"):
         return int(args._module.run(args) or 0)
-    prog = args._parser.prog
     try:
         return int(args._module.run(args) or 0)
-    except EXPECTED as exc:
+    except KeyboardInterrupt:
+        print(f"{args._parser.prog}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - reported in one line, see report()
+        return report(args._parser.prog, exc)
+
+
+def report(prog: str, exc: Exception) -> int:
+    """Print the one line for ``exc`` raised by a command; its exit status.
+
+    :func:`_expected` ones: ``prog: error: message``, 2. Another ``ValueError`` (a value
+    refused deeper down): the same plus the ``--debug`` hint, 2. Anything else is a bug:
+    ``prog: internal error: Type: message`` and the hint, 1."""
+    hint = " (rerun with --debug for the traceback)"
+    if isinstance(exc, _expected()):
         print(f"{prog}: error: {_message(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # noqa: BLE001 - a bug: one line and how to see it
-        print(
-            f"{prog}: internal error: {type(exc).__name__}: {_message(exc)} "
-            "(rerun with --debug for the traceback)",
-            file=sys.stderr,
-        )
-        return 1
+    if isinstance(exc, ValueError):
+        print(f"{prog}: error: {_message(exc)}{hint}", file=sys.stderr)
+        return 2
+    print(f"{prog}: internal error: {type(exc).__name__}: {_message(exc)}{hint}", file=sys.stderr)
+    return 1
 
 
 if __name__ == "__main__":

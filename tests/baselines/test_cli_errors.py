@@ -162,17 +162,27 @@ def test_bad_command_in_process(argv, shown, files, capsys) -> None:
     assert ": error: " in line and shown in line
 
 
-def test_an_unexpected_exception_is_one_line_exit_1(monkeypatch, capsys) -> None:
+@pytest.mark.parametrize(
+    ("exc", "code", "shown"),
+    [
+        (RuntimeError("something broke\nover two lines"), 1,
+         "internal error: RuntimeError: something broke over two lines (rerun with --debug"),
+        (KeyError("blue_9"), 1, "internal error: KeyError: blue_9 (rerun with --debug"),
+        (ValueError("x must be > 0"), 2, "error: x must be > 0 (rerun with --debug"),
+        (FileNotFoundError(2, "No such file or directory", "/nope/f"), 2,
+         "error: No such file or directory: '/nope/f'"),
+        (KeyboardInterrupt(), 130, "dragons kicktable: interrupted"),
+    ],
+)  # fmt: skip
+def test_exceptions_of_a_command_are_one_line(exc, code, shown, monkeypatch, capsys) -> None:
     import baselines.kick_table as kt
 
     def boom(args):
-        raise RuntimeError("something broke\nover two lines")
+        raise exc
 
     monkeypatch.setattr(kt, "run", boom)
-    assert main(["kicktable", "--no-progress"]) == 1
-    line = one_error_line(capsys)
-    assert "internal error: RuntimeError: something broke over two lines" in line
-    assert "--debug" in line
+    assert main(["kicktable", "--no-progress"]) == code
+    assert shown in one_error_line(capsys)
 
 
 def test_checkpoint_whose_spaces_do_not_fit_is_refused(tmp_path, capsys) -> None:

@@ -22,6 +22,7 @@ BAD = [
     ("demo --seconds 0", "--seconds"),
     ("demo --seconds inf", "--seconds"),
     ("bench --repeats 0", "--repeats"),
+    ("bench --against HEAD --rounds 0", "--rounds"),
     ("render --env x --out y.gif --seconds -1", "--seconds"),
     ("render --env x --out y.gif --width 0", "--width"),
 ]
@@ -34,8 +35,9 @@ def test_bad_numeric_argument_is_an_argparse_error(
     with pytest.raises(SystemExit) as info:
         main(argv.split())
     assert info.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()[-1]
-    assert f"error: argument {flag}: " in err and "Traceback" not in err
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1, lines  # no usage lines: the error alone (issue 12)
+    assert f"error: argument {flag}: " in lines[0] and "Traceback" not in lines[0]
 
 
 def test_every_validated_command_exists() -> None:
