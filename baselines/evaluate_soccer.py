@@ -174,13 +174,13 @@ def _actor(player: str, agents: list[str], env: Any) -> Callable:
         return lambda obs, rng: zeros
     if player == "random":
         return lambda obs, rng: rng.uniform(-1.0, 1.0, shape).astype(np.float32)
-    for agent in agents:
-        model = load_checked(
-            Path(player),
-            env.observation_space(agent),
-            env.action_space(agent),
-            f"ssl_soccer_v0 agent {agent}",
-        )
+    agent = agents[0]  # a team's agents share their spaces (one observation layout)
+    model = load_checked(
+        Path(player),
+        env.observation_space(agent),
+        env.action_space(agent),
+        f"ssl_soccer_v0 agent {agent}",
+    )
     return lambda obs, rng: model.predict(obs, deterministic=True)[0]
 
 
@@ -214,7 +214,9 @@ def build(spec: str, env_kwargs: dict[str, Any]) -> tuple[Any, list, list[_Skill
         controlled, dispatch = ["blue"], _Dispatch()
     drivers = {n: d for n, d in skills.items() if team_of[n] not in controlled}
     extra = {"controlled": tuple(controlled), "drivers": drivers}
-    env = make_env(parallel_env, env_kwargs, **extra, **({"prior": dispatch} if dispatch else {}))
+    env = make_env(
+        parallel_env, env_kwargs, **extra, **({} if dispatch is None else {"prior": dispatch})
+    )
     if dispatch is not None:
         rows = [r for r, n in enumerate(names) if team_of[n] == "blue"]
         scripted = env.task._default_drivers(rows)  # noqa: SLF001 - the scenario's players
