@@ -92,7 +92,6 @@ from classical.set_piece import (
     APPROACH,
     APPROACH_SPEED_M_S,
     ARRIVAL_SPEED_M_S,
-    DONE,
     HEADING_GAIN,
     LATERAL_GAIN,
     MAX_OMEGA_RAD_S,
@@ -101,10 +100,7 @@ from classical.set_piece import (
     ApproachKick,
     CompensatedSkill,
     LatencyCompensator,
-    ball_has_left,
     clip_abs,
-    kick_power_for_speed,
-    pass_kick_speed,
     to_robot_frame,
     unit_vector,
 )
@@ -113,24 +109,14 @@ from firmware_model.config import FRAME_PERIOD_S, LimitsConfig, RobotConfig
 from firmware_model.packet import RobotCommand
 
 __all__ = [
-    "APPROACH",
     "CIRCLE",
-    "DONE",
     "ENTER",
-    "ApproachKick",
     "ArcGeometry",
     "CirclePass",
-    "CompensatedSkill",
-    "LatencyCompensator",
     "ProfileStep",
     "arc_geometry",
     "arc_profile",
-    "ball_has_left",
-    "kick_power_for_speed",
-    "pass_kick_speed",
     "step_acceleration",
-    "to_robot_frame",
-    "unit_vector",
 ]
 
 ENTER, CIRCLE = "enter", "circle"

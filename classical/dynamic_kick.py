@@ -2,11 +2,11 @@
 
 A running robot R kicks a moving ball B towards a target G. The paper's plan, Eq. (1) and
 the velocity profiles of Figs. 8 and 9, is :func:`classical.kick_plan.plan` (its types in
-:mod:`classical.kick_params`, the ball's prediction in :mod:`classical.kick_ball`; all are
-re-exported here). :class:`DynamicKick` is the skill: every 1/60 s frame it replans from
-the tracker's state (the paper's "by iterating this process") and sends the plan's
-velocity one frame ahead; near the ball it closes the gap and kicks (see the class
-docstring for the modes and the fallback when the paper's assumptions fail).
+:mod:`classical.kick_params`, the ball's prediction in :mod:`classical.kick_ball`).
+:class:`DynamicKick` is the skill: every 1/60 s frame it replans from the tracker's state
+(the paper's "by iterating this process") and sends the plan's velocity one frame ahead;
+near the ball it closes the gap and kicks (see the class docstring for the modes and the
+fallback when the paper's assumptions fail).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from classical.field import BallConfig, FieldConfig
 from classical.kick_ball import ball_at, ball_pieces, kick_heading, time_to_travel
 from classical.kick_params import APPROACH_MARGIN_M, KickPlan, PlanParams
-from classical.kick_plan import OVERSHOOT, benchmark_plan, plan
+from classical.kick_plan import OVERSHOOT, plan
 from classical.motion import reach_time
 from classical.world_state import WorldArrays, wrap_angle
 from firmware_model.config import FRAME_PERIOD_S, KICK_POWER_MAX, RobotConfig
@@ -30,10 +30,6 @@ __all__ = [
     "INTERCEPT",
     "DynamicKick",
     "FrameRecord",
-    "KickPlan",
-    "PlanParams",
-    "benchmark_plan",
-    "plan",
 ]
 
 DYNAMIC = "dynamic"

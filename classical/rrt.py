@@ -34,9 +34,9 @@ the throw-in's plans around the ball take 0.4 ms. Randomness comes only from the
 :class:`numpy.random.Generator` given to :class:`ERRT`: the same seed and the same queries
 give the same plans.
 
-:func:`go_to` and :class:`PathFollower` (:mod:`classical.path_follow`, re-exported here)
-turn a point or a waypoint list into a field-frame velocity under the trapezoidal limits of
-:class:`~firmware_model.config.LimitsConfig`.
+:func:`~classical.path_follow.go_to` and :class:`~classical.path_follow.PathFollower`
+(:mod:`classical.path_follow`) turn a point or a waypoint list into a field-frame velocity
+under the trapezoidal limits of :class:`~firmware_model.config.LimitsConfig`.
 """
 
 from __future__ import annotations
@@ -48,19 +48,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from classical.field import BallConfig, FieldConfig
-from classical.path_follow import PathFollower, go_to, limit_change
 from classical.world_state import WorldArrays
-from firmware_model.config import FRAME_PERIOD_S, RobotConfig
+from firmware_model.config import RobotConfig
 
 __all__ = [
     "ERRT",
-    "FRAME_PERIOD_S",
     "ERRTConfig",
-    "PathFollower",
     "Plan",
     "field_bounds",
-    "go_to",
-    "limit_change",
     "path_length",
     "path_is_clear",
     "segment_is_clear",

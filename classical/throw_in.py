@@ -12,7 +12,7 @@ reconstruction** of such a throw-in, the usual SSL set-piece approach:
    ``ball_clearance_m`` clear of the ball (and other robots ``robot_clearance_m`` clear),
    while turning the front to the pass direction ``u`` (P-controller on the heading
    error). The path is replanned when the kick position moves, when the path ahead is
-   blocked, or when there is none; the follower is :class:`classical.rrt.PathFollower`
+   blocked, or when there is none; the follower is :class:`classical.path_follow.PathFollower`
    (trapezoidal speed from the robot limits).
 2. When the robot is within ``position_tolerance_m`` of K, its front within
    ``align_angle_rad`` of ``u`` and its speed below ``settle_speed_m_s`` for

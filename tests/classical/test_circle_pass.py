@@ -19,23 +19,24 @@ import pytest
 
 import envs  # noqa: F401  (registers the env ids)
 from classical.circle_pass import (
-    APPROACH,
     CIRCLE,
     CirclePass,
-    LatencyCompensator,
     arc_geometry,
     arc_profile,
-    kick_power_for_speed,
-    pass_kick_speed,
     step_acceleration,
-    to_robot_frame,
 )
 from classical.field import BallConfig
 from classical.registry import SKILLS
-from classical.rrt import FRAME_PERIOD_S
+from classical.set_piece import (
+    APPROACH,
+    LatencyCompensator,
+    kick_power_for_speed,
+    pass_kick_speed,
+    to_robot_frame,
+)
 from classical.throw_in import GO, TraditionalThrowIn
 from classical.world_state import WorldArrays
-from firmware_model.config import LimitsConfig, RobotConfig
+from firmware_model.config import FRAME_PERIOD_S, LimitsConfig, RobotConfig
 from firmware_model.firmware import straight_kick_speed
 from firmware_model.packet import RobotCommand
 

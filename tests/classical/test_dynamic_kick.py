@@ -16,12 +16,10 @@ from classical.dynamic_kick import (
     FALLBACK,
     INTERCEPT,
     DynamicKick,
-    KickPlan,
-    PlanParams,
-    benchmark_plan,
-    plan,
 )
 from classical.field import BallConfig
+from classical.kick_params import KickPlan, PlanParams
+from classical.kick_plan import benchmark_plan, plan
 from classical.motion import (
     FIG8,
     FIG9,

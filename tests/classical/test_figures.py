@@ -15,7 +15,8 @@ import pytest
 
 import envs  # noqa: F401  (registers the env ids)
 from classical.circle_pass import CirclePass
-from classical.dynamic_kick import DynamicKick, PlanParams
+from classical.dynamic_kick import DynamicKick
+from classical.kick_params import PlanParams
 from classical.set_piece import ApproachKick, LatencyCompensator
 from classical.throw_in import TraditionalThrowIn
 

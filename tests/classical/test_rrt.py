@@ -8,20 +8,18 @@ import time
 import numpy as np
 import pytest
 
+from classical.path_follow import PathFollower, go_to
 from classical.rrt import (
     ERRT,
-    FRAME_PERIOD_S,
     ERRTConfig,
-    PathFollower,
     field_bounds,
-    go_to,
     path_is_clear,
     segment_is_clear,
     shrink_at,
     world_obstacles,
 )
 from classical.world_state import WorldArrays
-from firmware_model.config import LimitsConfig
+from firmware_model.config import FRAME_PERIOD_S, LimitsConfig
 
 BOUNDS = (-3.0, -2.0, 3.0, 2.0)
 

@@ -13,11 +13,13 @@ import time
 import numpy as np
 
 from host.proto import SSL_WrapperPacket
-from host.tracker import Tracker
-from host.vision_io import (
+from host.ssl_log import (
     SSLLogFormatError,
     SSLLogReader,
     SSLLogWriter,
+)
+from host.tracker import Tracker
+from host.vision_io import (
     VisionReceiver,
     VisionSender,
     detection_to_wrapper,

@@ -16,14 +16,16 @@ import numpy as np
 import pytest
 
 from host.proto import SSL_WrapperPacket
-from host.tracker import Tracker
-from host.vision_io import (
-    CLOCK_RESYNC_PACKETS,
+from host.ssl_log import (
     MAX_RECORD_BYTES,
-    REJECT_KINDS,
     SSLLogFormatError,
     SSLLogReader,
     SSLLogWriter,
+)
+from host.tracker import Tracker
+from host.vision_io import (
+    CLOCK_RESYNC_PACKETS,
+    REJECT_KINDS,
     VisionDecodeError,
     VisionReceiver,
     VisionSender,

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from host.proto import SSL_GeometryData, SSL_WrapperPacket
-from host.vision_io import (
+from host.ssl_log import (
     LOG_HEADER,
     MESSAGE_SSL_REFBOX_2013,
     MESSAGE_SSL_VISION_2010,
@@ -23,6 +23,8 @@ from host.vision_io import (
     SSLLogFormatError,
     SSLLogReader,
     SSLLogWriter,
+)
+from host.vision_io import (
     VisionDecodeError,
     VisionReceiver,
     VisionSender,
