@@ -51,7 +51,8 @@ def run_skills(args: argparse.Namespace) -> None:
 
     from baselines.evaluate import evaluate, markdown_table
     from baselines.table4 import format_table, table4
-    from envs.render import render_topdown, write_video
+    from envs.render import render_topdown
+    from envs.video import write_video
 
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,7 @@ The env is built by id (:data:`envs.ENV_IDS`), reset with
 ``--seed`` and stepped for ``--seconds`` of simulated time; every 1/60 s frame is drawn from
 field 0 of the env's :class:`~envs.core.Core` (``env.unwrapped.core``) with
 :func:`envs.render.render_topdown` or a MuJoCo camera, and written with
-:func:`envs.render.write_video` (``.mp4`` or ``.gif``).
+:func:`envs.video.write_video` (``.mp4`` or ``.gif``).
 
 Policies:
 
@@ -281,7 +281,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     if args.view == "camera":
         _default_gl()
-    from envs.render import CameraRenderer, render_topdown, write_video
+    from envs.camera import CameraRenderer
+    from envs.render import render_topdown
+    from envs.video import write_video
 
     try:
         driver = make_driver(args.env, args.policy, args.seed)

@@ -1,4 +1,4 @@
-"""Renderers for the simulator: a fast top-down drawing, a MuJoCo camera and video files.
+"""The fast top-down drawing of the simulator (a MuJoCo camera: :mod:`envs.camera`).
 
 :func:`render_topdown` draws one field of a :class:`~envs.core.Core` from above with
 numpy alone (no matplotlib, no OpenGL): the field with its lines, goals and boundary walls,
@@ -8,11 +8,8 @@ hollow rings so that tracking error is visible. The static field is drawn once p
 robot geometry and image size and cached; a frame costs a copy of it plus a few small
 stencils, vectorised over the robots (about 0.25 ms at 640 px with twelve robots).
 
-:class:`CameraRenderer` wraps :class:`mujoco.Renderer` for a perspective view of the MuJoCo
-scene. On a machine without a display it needs ``MUJOCO_GL=egl`` (or ``osmesa``) in the
-environment before Python first imports ``mujoco``.
-
-:func:`write_video` writes frames to ``.mp4`` (imageio-ffmpeg, H.264) or ``.gif`` (Pillow).
+:class:`envs.camera.CameraRenderer` is the perspective view of the MuJoCo scene;
+:func:`envs.video.write_video` writes frames to ``.mp4`` or ``.gif``.
 
 Image convention (top-down): ``+x`` (the yellow-side goal at ``+x``) points right, ``+y``
 up; row 0 is the top of the image. :class:`FieldProjection` converts world metres to
@@ -22,11 +19,8 @@ pixels.
 from __future__ import annotations
 
 import functools
-import itertools
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -43,11 +37,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "COLORS",
-    "CameraRenderer",
     "FieldProjection",
+    "field_extent",
+    "field_of",
     "render_topdown",
     "topdown_projection",
-    "write_video",
 ]
 
 RGB = tuple[int, int, int]
@@ -152,7 +146,7 @@ class FieldProjection:
         return xs, ys
 
 
-def _extent(field: FieldConfig) -> tuple[float, float]:
+def field_extent(field: FieldConfig) -> tuple[float, float]:
     """Half extents (x, y) of everything drawn: the field out to the walls' outer faces."""
     return (
         field.wall_inner_x_m + field.wall_thickness_m,
@@ -163,7 +157,7 @@ def _extent(field: FieldConfig) -> tuple[float, float]:
 def _projection(field: FieldConfig, width: int, height: int | None) -> FieldProjection:
     if int(width) != width or width < 16:
         raise ValueError(f"width must be an integer >= 16, got {width!r}")
-    ex, ey = _extent(field)
+    ex, ey = field_extent(field)
     if height is None:
         height = 2 * round(0.5 * width * ey / ex)  # even, for video encoders
     elif int(height) != height or height < 16:
@@ -173,7 +167,7 @@ def _projection(field: FieldConfig, width: int, height: int | None) -> FieldProj
     return FieldProjection(width, height, scale, -0.5 * width / scale, 0.5 * height / scale)
 
 
-def _field_of(core: Core, field: int) -> tuple[World, mujoco.MjData]:
+def field_of(core: Core, field: int) -> tuple[World, mujoco.MjData]:
     """The world and ``MjData`` of one field of ``core``."""
     fields = core.fields
     if not 0 <= int(field) < len(fields):
@@ -197,7 +191,7 @@ def topdown_projection(
         height: image height; ``None`` fits the field's aspect ratio (rounded to even).
         field: which field of the core.
     """
-    return _projection(_field_of(core, field)[0].field_config, width, height)
+    return _projection(field_of(core, field)[0].field_config, width, height)
 
 
 def _band(values: NDArray, lo: float, hi: float, min_half: float) -> NDArray[np.bool_]:
@@ -240,7 +234,7 @@ def _static_image(field: FieldConfig, p: FieldProjection) -> NDArray[np.uint8]:
     def rect(x0: float, x1: float, y0: float, y1: float) -> NDArray[np.bool_]:
         return _band(X, x0, x1, half_px) & _band(Y, y0, y1, half_px)
 
-    ex, ey = _extent(f)
+    ex, ey = field_extent(f)
     ix, iy = f.wall_inner_x_m, f.wall_inner_y_m
     img[rect(-ex, ex, -ey, ey)] = COLORS["wall"]
     img[rect(-ix, ix, -iy, iy)] = COLORS["field"]
@@ -493,7 +487,7 @@ def render_topdown(
     Returns:
         ``(height, width, 3)`` uint8 RGB image, a new array.
     """
-    w, data = _field_of(core, field)
+    w, data = field_of(core, field)
     lay = _core_layout(w, width, height)
     img = lay.static.copy()
     ball_radius = float(w.ball_config.radius_m)
@@ -516,222 +510,3 @@ def render_topdown(
     if world is not None:
         _draw_estimate(img, lay, world)
     return img
-
-
-# ----------------------------------------------------------------------------------------
-# MuJoCo camera
-# ----------------------------------------------------------------------------------------
-
-_FREE_CAMERAS = {"overview": -50.0, "top": -90.0}
-"""Programmatic free cameras: name -> elevation in degrees (looking at the centre spot from
-the -y side, x to the right)."""
-
-
-class CameraRenderer:
-    """A MuJoCo camera view of one field of a core through :class:`mujoco.Renderer`.
-
-    ``camera`` is a camera named in the model, a camera id, or one of the free cameras
-    configured here when the world has none: ``"overview"`` (from the -y touch line's side,
-    50 degrees down, the whole field in view) and ``"top"`` (straight down). The core may
-    rebuild its model on reset (domain randomisation); :meth:`render` follows it.
-
-    The offscreen framebuffer of the core's model is enlarged if ``width`` x ``height``
-    exceeds it (a visual-only setting). Visual geoms must not have been discarded
-    (``PhysicsConfig.discard_visual``), or only the floor and the ball show.
-
-    Args:
-        core: the simulation core.
-        width, height: image size in pixels.
-        camera: which camera, see above.
-        field: which field of the core.
-
-    Raises:
-        RuntimeError: no OpenGL context could be created (set ``MUJOCO_GL=egl``).
-        ValueError: unknown camera.
-    """
-
-    def __init__(
-        self,
-        core: Core,
-        width: int = 640,
-        height: int = 480,
-        camera: str | int = "overview",
-        field: int = 0,
-    ) -> None:
-        self.core = core
-        self.field = int(field)
-        _field_of(core, self.field)  # a bad field raises here
-        self.width, self.height = int(width), int(height)
-        if self.width < 1 or self.height < 1:
-            raise ValueError(f"image size must be positive, got {width} x {height}")
-        self.camera = camera
-        self._renderer: mujoco.Renderer | None = None
-        self._model: mujoco.MjModel | None = None
-        self._closed = False
-        self._open()
-
-    def _open(self) -> None:
-        model = _field_of(self.core, self.field)[0].model
-        cam = self._camera(model)
-        vis = model.vis.global_
-        vis.offwidth = max(int(vis.offwidth), self.width)
-        vis.offheight = max(int(vis.offheight), self.height)
-        try:
-            renderer = mujoco.Renderer(model, height=self.height, width=self.width)
-        except Exception as err:  # glfw without a display, missing EGL / OSMesa libraries
-            raise RuntimeError(
-                "could not create an OpenGL context for MuJoCo's offscreen renderer "
-                f"({type(err).__name__}: {err}). On a machine without a display set "
-                "MUJOCO_GL=egl (or MUJOCO_GL=osmesa) in the environment before Python "
-                "imports mujoco, e.g. `MUJOCO_GL=egl dragons render ...`."
-            ) from err
-        self._renderer, self._model, self._cam = renderer, model, cam
-
-    def _camera(self, model: mujoco.MjModel) -> mujoco.MjvCamera | int | str:
-        if isinstance(self.camera, int):
-            if not 0 <= self.camera < model.ncam:
-                raise ValueError(f"camera id {self.camera} out of range (ncam={model.ncam})")
-            return self.camera
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera) >= 0:
-            return self.camera
-        if self.camera not in _FREE_CAMERAS:
-            named = [model.camera(i).name for i in range(model.ncam)]
-            raise ValueError(
-                f"unknown camera {self.camera!r}; the free cameras are {sorted(_FREE_CAMERAS)}"
-                f", the model's named cameras {named}"
-            )
-        ex, ey = _extent(_field_of(self.core, self.field)[0].field_config)
-        elevation = _FREE_CAMERAS[self.camera]
-        tan_half = math.tan(math.radians(0.5 * float(model.vis.global_.fovy)))
-        aspect = self.width / self.height
-        # fit the field's width across and its depth (foreshortened by the tilt) up and down
-        tilt = abs(math.sin(math.radians(elevation)))
-        depth = ey * tilt + 0.1 * math.cos(math.radians(elevation))
-        distance = 1.12 * max(ex / aspect, depth) / tan_half
-        cam = mujoco.MjvCamera()
-        cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:] = (0.0, 0.0, 0.0)
-        cam.distance = distance
-        cam.azimuth = 90.0
-        cam.elevation = elevation
-        return cam
-
-    def render(self) -> NDArray[np.uint8]:
-        """The current view as a ``(height, width, 3)`` uint8 RGB image (a new array).
-
-        The scene comes from the field's ``MjData`` kinematics (``xpos``, ``xquat``), as
-        left by the core's ``step`` or ``mujoco.mj_forward``; the data is not changed.
-        """
-        if self._closed:
-            raise RuntimeError("CameraRenderer.render() called after close()")
-        world, data = _field_of(self.core, self.field)
-        if world.model is not self._model:  # the core rebuilt its world
-            self._release()
-            self._open()
-        assert self._renderer is not None
-        self._renderer.update_scene(data, camera=self._cam)
-        return self._renderer.render()
-
-    def _release(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = None
-
-    def close(self) -> None:
-        """Free the GL context; :meth:`render` raises afterwards. Safe to call twice."""
-        self._release()
-        self._closed = True
-
-    def __enter__(self) -> CameraRenderer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:  # interpreter shutdown
-            pass
-
-
-# ----------------------------------------------------------------------------------------
-# video
-# ----------------------------------------------------------------------------------------
-
-_GIF_MAX_FPS = 50.0
-"""GIF delays are whole centiseconds and browsers slow down delays under 2 cs."""
-
-
-def _check_frame(frame: NDArray, shape: tuple[int, ...] | None) -> NDArray[np.uint8]:
-    frame = np.asarray(frame)
-    if frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
-        raise ValueError(f"frames must be (H, W, 3) uint8, got {frame.shape} {frame.dtype}")
-    if shape is not None and frame.shape != shape:
-        raise ValueError(f"all frames must have one shape: {frame.shape} after {shape}")
-    return frame
-
-
-def write_video(frames: Iterable[NDArray[np.uint8]], path: str | Path, fps: float = 60.0) -> int:
-    """Write RGB frames to ``path``; the suffix picks the format.
-
-    ``.mp4``: H.264 (``yuv420p``) through imageio-ffmpeg; frames of odd width or height are
-    padded by one edge pixel, since the encoder needs even sizes. ``.gif``: through Pillow,
-    looping; GIF delays are whole centiseconds, so above 50 fps every k-th frame is kept
-    (k = ceil(fps / 50)) and the GIF plays at ``fps / k``. Pillow merges identical
-    consecutive GIF frames into one longer frame (the timing is kept).
-
-    Args:
-        frames: ``(H, W, 3)`` uint8 frames of one size; any iterable (frames are streamed).
-        path: output file; its folder is created.
-        fps: frames per second of ``frames`` (the simulator's 60 by default).
-
-    Returns:
-        The number of frames handed to the encoder.
-
-    Raises:
-        ValueError: unknown suffix, no frames, bad frame shape or dtype, or fps <= 0.
-    """
-    import imageio.v2 as iio
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".mp4", ".gif"):
-        raise ValueError(f"unknown video suffix {path.suffix!r} of {path}; use .mp4 or .gif")
-    if not (math.isfinite(fps) and fps > 0.0):
-        raise ValueError(f"fps must be positive, got {fps}")
-    frames = iter(frames)
-    first = next(frames, None)
-    if first is None:
-        raise ValueError("write_video needs at least one frame")
-    shape = _check_frame(first, None).shape
-    path.parent.mkdir(parents=True, exist_ok=True)
-    step = 1
-    if suffix == ".gif":
-        step = max(1, math.ceil(fps / _GIF_MAX_FPS - 1e-9))
-        writer = iio.get_writer(path, mode="I", duration=1000.0 * step / fps, loop=0)
-    else:
-        writer = iio.get_writer(
-            path,
-            format="FFMPEG",
-            mode="I",
-            fps=fps,
-            codec="libx264",
-            pixelformat="yuv420p",
-            macro_block_size=1,
-            ffmpeg_log_level="error",
-        )
-    pad = ((0, shape[0] % 2), (0, shape[1] % 2), (0, 0)) if suffix == ".mp4" else None
-    written = 0
-    try:
-        for k, frame in enumerate(itertools.chain([first], frames)):
-            frame = _check_frame(frame, shape)
-            if k % step:
-                continue
-            if pad is not None and (pad[0][1] or pad[1][1]):
-                frame = np.pad(frame, pad, mode="edge")
-            writer.append_data(frame)
-            written += 1
-    finally:
-        writer.close()
-    return written

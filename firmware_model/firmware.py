@@ -87,244 +87,47 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import math
 import operator
 import struct
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from types import SimpleNamespace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from firmware_model import kinematics, native
+from firmware_model import firmware_numpy, kinematics, native
 from firmware_model.config import (
-    ANGULAR_SPEED_MAX_DEG_S,
-    DIRECTION_STEPS,
-    GRAVITY_M_S2,
-    KICK_POWER_MAX,
     PHYSICS_DT_S,
-    SPEED_MAX_MM_S,
     RobotConfig,
 )
 from firmware_model.native import (
     BUFFER_FIELDS,
     CMD_FIELDS,
     Buffers,
-    Params,
     data_address,
     select_backend,
 )
 from firmware_model.packet import RobotCommand
+from firmware_model.params import build_params, ticks_per_step, validate_config
+from firmware_model.sequence import bind_stage, sequence_row, stage_numpy
+
+# envs/radio_queue.py imports the NumPy staging from here until it imports
+# firmware_model.sequence.stage_numpy; delete this alias then.
+_stage_numpy = stage_numpy
 
 __all__ = [
     "BACKENDS",
-    "SEQUENCE_MODULUS",
     "Firmware",
-    "chip_kick_speed",
-    "kick_speed_table",
-    "sequence_is_stale",
-    "straight_kick_speed",
 ]
 
 BACKENDS = ("auto", "c", "numpy")
 
 N_WHEELS = kinematics.N_WHEELS
 
-_ARM = 4
-_CHIP = 2
-_FORCED = 1
-
 _MAX_STAGED = 8  # frames of one delivery staged without allocating
-SEQUENCE_MODULUS = 1 << 16
-"""Frame sequence numbers are uint16 and wrap around (``firmware_model.frame``)."""
-_HALF_SEQUENCE = SEQUENCE_MODULUS // 2
-
 _COMMAND_FIELDS = operator.attrgetter(
     "speed", "direction", "dribble", "rotate_cw", "angular_speed", "kick_power", "kick_mode"
 )
-
-
-def straight_kick_speed(power: int | NDArray, config: RobotConfig | None = None) -> NDArray:
-    """Ball speed (m/s) of a straight kick: linear in power, ``straight_max_speed`` at 255."""
-    k = (config or RobotConfig()).kicker
-    p = np.asarray(power, dtype=np.float64) / KICK_POWER_MAX
-    return k.straight_max_speed_m_s * p
-
-
-def chip_kick_speed(power: int | NDArray, config: RobotConfig | None = None) -> NDArray:
-    """Launch speed (m/s) of a chip kick that flies ``chip_max_distance * (a*p + b*p**2)``.
-
-    The flight distance of a ball launched at angle ``theta`` with speed ``v`` is
-    ``v**2 * sin(2*theta) / g`` (no drag), so ``v = sqrt(d * g / sin(2*theta))``.
-    """
-    k = (config or RobotConfig()).kicker
-    a, b = k.chip_fit
-    p = np.asarray(power, dtype=np.float64) / KICK_POWER_MAX
-    distance = k.chip_max_distance_m * (a * p + b * p * p)
-    return np.sqrt(distance * GRAVITY_M_S2 / math.sin(2.0 * math.radians(k.chip_angle_deg)))
-
-
-def kick_speed_table(config: RobotConfig | None = None) -> tuple[NDArray, NDArray]:
-    """``(straight, chip)`` ball speeds for each of the 256 kick powers."""
-    powers = np.arange(KICK_POWER_MAX + 1)
-    return straight_kick_speed(powers, config), chip_kick_speed(powers, config)
-
-
-def sequence_is_stale(sequence: int | NDArray, last: int | NDArray) -> bool | NDArray:
-    """Whether a frame with ``sequence`` is stale against the ``last`` one applied (the
-    communication module's rule, see the module docstring): ``last >= 0`` and ``(last -
-    sequence) mod 65536 < 32768``. ``last = -1`` means none applied yet (nothing is stale)."""
-    s = np.asarray(sequence, dtype=np.int64)
-    L = np.asarray(last, dtype=np.int64)
-    out = (L >= 0) & (((L - s) & (SEQUENCE_MODULUS - 1)) < _HALF_SEQUENCE)
-    return bool(out) if out.ndim == 0 else out
-
-
-def _stage_numpy(
-    rows: NDArray[np.int32],
-    sequence: NDArray[np.int32],
-    command: NDArray[np.int32],
-    last_sequence: NDArray[np.int32],
-    missed: NDArray[np.int32],
-    watchdog_frames: int,
-    stale: NDArray[np.int64],
-) -> None:
-    """The sequence check of staging, in NumPy (the reference of ``fw_stage`` in
-    ``csrc/firmware.c``): ``rows`` (m, n, 8) and ``sequence`` (m, n) (-1: unchecked) of m
-    frames in arrival order; writes each robot's last row taken into ``command`` (n, 8)
-    (zeros when none) and updates ``last_sequence`` and ``stale`` (n,) in place."""
-    last = np.where((missed > 0) & (missed >= watchdog_frames), -1, last_sequence)
-    out = np.zeros(command.shape, dtype=np.int32)
-    for r, s in zip(rows, sequence, strict=True):
-        valid = r[:, 0] != 0
-        checked = valid & (s >= 0)
-        old = checked & (last >= 0) & (((last - s) & (SEQUENCE_MODULUS - 1)) < _HALF_SEQUENCE)
-        take = valid & ~old
-        stale += old
-        last = np.where(take & checked, s & (SEQUENCE_MODULUS - 1), last)
-        out[take] = r[take]
-    command[...] = out
-    last_sequence[...] = last
-
-
-def _bind_stage(lib: ctypes.CDLL) -> Callable[..., None]:
-    """``fw_stage`` of the firmware library, typed (idempotent)."""
-    fn = lib.fw_stage
-    if fn.argtypes is None:
-        i32, ptr = ctypes.c_int32, ctypes.c_void_p
-        fn.argtypes = [i32, i32, ptr, ptr, ptr, ptr, ptr, i32, ptr]
-        fn.restype = None
-    return fn
-
-
-def _validate_config(cfg: RobotConfig) -> None:
-    k = cfg.kicker
-    a, b = k.chip_fit
-    if abs(a + b - 1.0) > 1e-9:
-        raise ValueError(f"kicker.chip_fit must sum to 1 (p = 1 is the maximum), got {a + b}")
-    if not 0.0 < k.chip_angle_deg < 90.0:
-        raise ValueError(f"kicker.chip_angle_deg must be in (0, 90), got {k.chip_angle_deg}")
-    if not 0.0 < k.ready_fraction <= 1.0:
-        raise ValueError(f"kicker.ready_fraction must be in (0, 1], got {k.ready_fraction}")
-    if cfg.communication.watchdog_frames < 0:
-        raise ValueError("communication.watchdog_frames must be >= 0")
-    if cfg.dribbler.levels < 2:
-        raise ValueError("dribbler.levels must be >= 2")
-    if cfg.pid.encoder_counts_per_rev < 1:
-        raise ValueError("pid.encoder_counts_per_rev must be >= 1")
-
-
-def _build_params(cfg: RobotConfig, n_robots: int, ticks: int) -> Params:
-    """Every constant the tick loop and the command module need, derived once."""
-    g, m, pid, k = cfg.geometry, cfg.motor, cfg.pid, cfg.kicker
-    rate = pid.rate_hz
-    dt_tick = 1.0 / rate
-    kff = pid.kff
-    if kff is None:
-        kff = m.torque_constant_nm_a * m.gear_ratio / m.battery_voltage_v
-    p = Params()
-    p.n_robots = n_robots
-    p.ticks = ticks
-    p.watchdog_frames = cfg.communication.watchdog_frames
-    p.min_kick_power = k.min_kick_power
-    p.speed_max = SPEED_MAX_MM_S
-    p.angular_speed_max = ANGULAR_SPEED_MAX_DEG_S
-    p.dribble_max = cfg.dribbler.levels - 1
-    p.kick_power_max = KICK_POWER_MAX
-    # encoder: counts per metre of surface travel = gear / (2 pi r) * counts_per_rev
-    counts_per_m = m.gear_ratio / (2.0 * math.pi * g.wheel_radius_m) * pid.encoder_counts_per_rev
-    p.counts_per_tick_per_mps = counts_per_m * dt_tick
-    p.wheel_rad_s_per_count = 2.0 * math.pi / pid.encoder_counts_per_rev / m.gear_ratio * rate
-    p.kp = pid.kp
-    p.ki_dt = pid.ki * dt_tick
-    p.kd_rate = pid.kd * rate
-    p.kff = kff
-    p.integral_limit = pid.integral_limit
-    p.battery_voltage = m.battery_voltage_v
-    p.torque_constant = m.torque_constant_nm_a
-    p.resistance = m.resistance_ohm
-    p.friction_torque = m.torque_constant_nm_a * m.no_load_current_a
-    p.current_limit = m.current_limit_a
-    p.motor_rad_s_per_mps = m.gear_ratio / g.wheel_radius_m
-    p.force_per_motor_torque = m.gear_ratio * m.gear_efficiency / g.wheel_radius_m
-    p.traction_limit = cfg.traction.friction_coefficient * g.mass_kg * GRAVITY_M_S2 / N_WHEELS
-    p.inv_ticks = 1.0 / ticks
-    p.capacitor_full_v = k.full_voltage_v
-    p.capacitor_full_v2 = k.full_voltage_v * k.full_voltage_v
-    p.charge_v2_per_tick = 2.0 * k.charge_power_w * dt_tick / k.capacitance_f
-    p.ready_v = k.ready_fraction * k.full_voltage_v
-    wm = kinematics.wheel_matrix(g)
-    for j in range(N_WHEELS):
-        for c in range(3):
-            p.wheel_matrix[j][c] = float(wm[j, c])
-    p.inv_wheel_radius = 1.0 / g.wheel_radius_m
-    p.max_wheel_rad_s = kinematics.max_wheel_speed(m, pid)
-    p.mm_to_m = kinematics.MM_TO_M
-    p.deg_to_rad = kinematics.DEG_TO_RAD
-    p.dribbler_rad_s_per_level = cfg.dribbler.max_roller_speed_rad_s / (cfg.dribbler.levels - 1)
-    cos, sin = kinematics.direction_table()
-    p.cos_table[:] = cos.tolist()
-    p.sin_table[:] = sin.tolist()
-    straight, chip = kick_speed_table(cfg)
-    p.straight_speed[:] = straight.tolist()
-    p.chip_speed[:] = chip.tolist()
-    return p
-
-
-def _sequence_row(sequence: int | Sequence[int | None] | None, n: int) -> list[int]:
-    """One frame's sequence per robot as ints, -1 for none; raises ValueError when bad."""
-    if sequence is None:
-        return [-1] * n
-    if isinstance(sequence, (int, np.integer)) and not isinstance(sequence, bool):
-        values: list[int | None] = [int(sequence)] * n
-    else:
-        try:
-            values = list(sequence)  # type: ignore[arg-type]
-        except TypeError:
-            raise ValueError(
-                f"sequence must be an integer in 0..65535, one per robot, or None, got {sequence!r}"
-            ) from None
-        if len(values) != n:
-            raise ValueError(f"expected {n} sequence numbers, got {len(values)}")
-    out = []
-    for v in values:
-        if v is None:
-            out.append(-1)
-        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v <= 0xFFFF:
-            out.append(int(v))
-        else:
-            raise ValueError(f"a sequence number is an integer in 0..65535 or None, got {v!r}")
-    return out
-
-
-def _ticks_per_step(physics_dt: float, rate_hz: float) -> int:
-    exact = physics_dt * rate_hz
-    ticks = round(exact)
-    if ticks < 1 or abs(exact - ticks) > 1e-6 * max(1.0, exact):
-        raise ValueError(
-            f"physics_dt * pid.rate_hz must be a whole number >= 1 of firmware ticks, got "
-            f"{physics_dt} s * {rate_hz} Hz = {exact}"
-        )
-    return ticks
 
 
 class Firmware:
@@ -384,11 +187,11 @@ class Firmware:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self._config = RobotConfig() if config is None else config
-        _validate_config(self._config)
+        validate_config(self._config)
         n = self._n = int(n_robots)
         self._physics_dt = float(physics_dt)
-        self._ticks = _ticks_per_step(self._physics_dt, self._config.pid.rate_hz)
-        self._params = _build_params(self._config, n, self._ticks)
+        self._ticks = ticks_per_step(self._physics_dt, self._config.pid.rate_hz)
+        self._params = build_params(self._config, n, self._ticks)
         self._straight_table, self._chip_table = (
             np.array(self._params.straight_speed, dtype=np.float64),
             np.array(self._params.chip_speed, dtype=np.float64),
@@ -467,7 +270,7 @@ class Firmware:
             buffers = ctypes.addressof(self._buffers)
             self._c_step = functools.partial(self._lib.fw_step, params, buffers)
             self._c_receive = functools.partial(self._lib.fw_receive, params, buffers)
-            self._c_stage = _bind_stage(self._lib)
+            self._c_stage = bind_stage(self._lib)
             self._step_impl = self._c_step
             self._receive_impl = self._c_receive
             self._stage_one = functools.partial(
@@ -480,8 +283,13 @@ class Firmware:
                 data_address(self._stale),
             )
         else:
-            self._step_impl = self._step_numpy
-            self._receive_impl = self._receive_numpy
+            arrays = SimpleNamespace(**{f: getattr(self, "_" + f) for f in BUFFER_FIELDS})
+            self._step_impl = functools.partial(
+                firmware_numpy.step, self._params, arrays, self._straight_table, self._chip_table
+            )
+            self._receive_impl = functools.partial(
+                firmware_numpy.receive, self._params, arrays, self._config.geometry
+            )
             self._stage_one = self._stage_one_numpy
 
     # ---------------------------------------------------------------- properties
@@ -792,7 +600,7 @@ class Firmware:
         if type(sequence) is int and 0 <= sequence <= 0xFFFF:  # the common case, fast
             self._pack_sequence(*[sequence] * self._n)
         else:
-            self._pack_sequence(*_sequence_row(sequence, self._n))
+            self._pack_sequence(*sequence_row(sequence, self._n))
         self._pack_rows(*self._flat(commands))
         self._stage_one()
 
@@ -845,7 +653,7 @@ class Firmware:
             if type(sequence) is int and 0 <= sequence <= 0xFFFF:
                 self._seq_struct.pack_into(mv_seq, f * seq_bytes, *[sequence] * n)
             else:
-                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *_sequence_row(sequence, n))
+                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *sequence_row(sequence, n))
             self._row_struct.pack_into(mv_rows, f * row_bytes, *self._flat(commands))
         self._stage_sequenced(rows, seq)
 
@@ -853,7 +661,8 @@ class Firmware:
         self._stage_sequenced(self._rows1, self._seq1)
 
     def _stage_sequenced(self, rows: NDArray[np.int32], seq: NDArray[np.int32]) -> None:
-        """``fw_stage`` (C backend) or :func:`_stage_numpy` on (m, n, 8) rows."""
+        """``fw_stage`` (C backend) or :func:`~firmware_model.sequence.stage_numpy` on (m, n, 8)
+        rows."""
         wf = self._params.watchdog_frames
         if self._backend == "c":
             self._c_stage(
@@ -868,7 +677,7 @@ class Firmware:
                 data_address(self._stale),
             )
         else:
-            _stage_numpy(
+            stage_numpy(
                 rows, seq, self._command, self._last_sequence, self._missed, wf, self._stale
             )
 
@@ -881,100 +690,3 @@ class Firmware:
         """One physics step: ``ticks_per_step`` firmware ticks (encoder, PID, motor,
         traction, kicker); writes ``wheel_force``, ``kick_speed`` and ``kick_chip``."""
         self._step_impl()
-
-    # ---------------------------------------------------------------- NumPy backend
-
-    def _receive_numpy(self) -> None:
-        p = self._params
-        cmd = self._command
-        missing = cmd[:, 0] == 0
-        if missing.any():
-            wf = p.watchdog_frames
-            self._missed[missing] = np.minimum(self._missed[missing] + 1, wf)
-            stop = missing & (self._missed >= wf)
-            self._setpoint[stop] = 0.0
-            self._dribbler_speed[stop] = 0.0
-            self._armed[stop] = 0
-        valid = ~missing
-        if not valid.any():
-            return
-        c = cmd[valid]
-        self._missed[valid] = 0
-        speed = np.clip(c[:, 1], 0, p.speed_max)
-        direction = c[:, 2] % DIRECTION_STEPS
-        dribble = np.clip(c[:, 3], 0, p.dribble_max)
-        angular = np.clip(c[:, 5], 0, p.angular_speed_max)
-        power = np.clip(c[:, 6], 0, p.kick_power_max)
-        mode = c[:, 7]
-        vx, vy, w = kinematics.command_body_velocity(speed, direction, angular, c[:, 4])
-        self._setpoint[valid] = kinematics.wheel_setpoints(
-            vx, vy, w, self._config.geometry, limit=p.max_wheel_rad_s
-        )
-        self._dribbler_speed[valid] = dribble * p.dribbler_rad_s_per_level
-        self._armed[valid] = (mode & _ARM) != 0
-        self._chip[valid] = (mode & _CHIP) != 0
-        self._forced[valid] = (mode & _FORCED) != 0
-        self._kick_power[valid] = power
-
-    def _step_numpy(self) -> None:
-        p = self._params
-        s = self._wheel_speed
-        setpoint = self._setpoint
-        w_motor = s * p.motor_rad_s_per_mps
-        increment = s * p.counts_per_tick_per_mps
-        feed_forward = p.kff * setpoint
-        friction = p.friction_torque * np.sign(w_motor)
-        kp, ki_dt, kd_rate = p.kp, p.ki_dt, p.kd_rate
-        ilim, tlim, intlim = p.current_limit, p.traction_limit, p.integral_limit
-        fraction = self._encoder_fraction
-        integral = self._integral
-        prev_error = self._prev_error
-        total = np.zeros_like(setpoint)
-        for _ in range(p.ticks):
-            fraction = fraction + increment
-            counts = np.floor(fraction)
-            fraction = fraction - counts
-            measured = counts * p.wheel_rad_s_per_count
-            error = setpoint - measured
-            u = feed_forward + kp * error + integral + kd_rate * (error - prev_error)
-            duty = np.clip(u, -1.0, 1.0)
-            voltage = duty * p.battery_voltage
-            i_raw = (voltage - p.torque_constant * w_motor) / p.resistance
-            current = np.clip(i_raw, -ilim, ilim)
-            torque = p.torque_constant * current - friction
-            f_raw = torque * p.force_per_motor_torque
-            force = np.clip(f_raw, -tlim, tlim)
-            upper = (u > 1.0) | (i_raw > ilim) | (f_raw > tlim)
-            lower = (u < -1.0) | (i_raw < -ilim) | (f_raw < -tlim)
-            hold = (upper & (error > 0.0)) | (lower & (error < 0.0))
-            integral = np.where(hold, integral, np.clip(integral + ki_dt * error, -intlim, intlim))
-            prev_error = error
-            total = total + force
-        self._encoder_fraction[...] = fraction
-        self._integral[...] = integral
-        self._prev_error[...] = prev_error
-        self._duty[...] = duty
-        self._current[...] = current
-        self._measured[...] = measured
-        self._wheel_force[...] = total * p.inv_ticks
-
-        v = self._capacitor_voltage.copy()
-        self._kick_speed[...] = 0.0
-        self._kick_chip[...] = 0
-        can_fire = (self._kick_power >= p.min_kick_power) & (
-            (self._forced != 0) | (self._ball_sensor != 0)
-        )
-        for _ in range(p.ticks):
-            v2 = v * v + p.charge_v2_per_tick
-            v = np.where(v2 >= p.capacitor_full_v2, p.capacitor_full_v, np.sqrt(v2))
-            fire = can_fire & (self._armed != 0) & (v >= p.ready_v)
-            if fire.any():
-                power = self._kick_power[fire]
-                chip = self._chip[fire]
-                self._kick_speed[fire] = np.where(
-                    chip != 0, self._chip_table[power], self._straight_table[power]
-                )
-                self._kick_chip[fire] = chip
-                self._armed[fire] = 0
-                v[fire] = 0.0
-        self._capacitor_voltage[...] = v

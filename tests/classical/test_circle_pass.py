@@ -37,8 +37,8 @@ from classical.set_piece import (
 from classical.throw_in import GO, TraditionalThrowIn
 from classical.world_state import WorldArrays
 from firmware_model.config import FRAME_PERIOD_S, LimitsConfig, RobotConfig
-from firmware_model.firmware import straight_kick_speed
 from firmware_model.packet import RobotCommand
+from firmware_model.params import straight_kick_speed
 
 FP = FRAME_PERIOD_S
 LIM = LimitsConfig()

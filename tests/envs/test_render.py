@@ -1,4 +1,5 @@
-"""Tests of envs.render (top-down drawing, MuJoCo camera, video files) and `dragons render`."""
+"""Tests of envs.render (top-down drawing), envs.camera (MuJoCo camera), envs.video (video
+files) and `dragons render`."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ import numpy as np
 import pytest
 
 from envs.core import Core, SimConfig
-from envs.render import COLORS, render_topdown, topdown_projection, write_video
+from envs.render import COLORS, render_topdown, topdown_projection
+from envs.video import write_video
 
 POSES = np.array(
     [
@@ -214,7 +216,7 @@ _CAMERA_SCRIPT = textwrap.dedent(
     import mujoco
     import numpy as np
     from envs.core import Core, SimConfig
-    from envs.render import CameraRenderer
+    from envs.camera import CameraRenderer
 
     core = Core(SimConfig(n_blue=2, n_yellow=2), 1, np.random.default_rng(0))
     core.reset([0], np.array([{poses}]), np.array([{ball}]))
@@ -272,7 +274,7 @@ def test_camera_without_gl_context_says_set_mujoco_gl_egl():
     script = textwrap.dedent(
         """
         from envs.core import Core
-        from envs.render import CameraRenderer
+        from envs.camera import CameraRenderer
         try:
             CameraRenderer(Core())
         except RuntimeError as err:

@@ -34,9 +34,10 @@ from firmware_model.config import (
     RobotConfig,
     radio_preset,
 )
-from firmware_model.firmware import Firmware, kick_speed_table
+from firmware_model.firmware import Firmware
 from firmware_model.frame import encode_frame
 from firmware_model.packet import RobotCommand, decode_command, encode_command
+from firmware_model.params import kick_speed_table
 from firmware_model.plant import RigidBodyPlant
 
 CFG = RobotConfig()

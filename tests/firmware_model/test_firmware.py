@@ -10,8 +10,9 @@ import pytest
 
 from firmware_model import kinematics, native
 from firmware_model.config import GRAVITY_M_S2, RobotConfig, with_overrides
-from firmware_model.firmware import Firmware, kick_speed_table
+from firmware_model.firmware import Firmware
 from firmware_model.packet import RobotCommand
+from firmware_model.params import kick_speed_table
 from firmware_model.plant import RigidBodyPlant, WheelBenchPlant
 
 CFG = RobotConfig()

@@ -11,15 +11,11 @@ import pytest
 
 from firmware_model import native
 from firmware_model.config import radio_preset
-from firmware_model.firmware import (
-    Firmware,
-    _bind_stage,
-    _stage_numpy,
-    sequence_is_stale,
-)
+from firmware_model.firmware import Firmware
 from firmware_model.frame import FrameDecoder, encode_frame
 from firmware_model.packet import RobotCommand
 from firmware_model.radio import RadioChannel
+from firmware_model.sequence import bind_stage, sequence_is_stale, stage_numpy
 
 
 def _backends() -> list[str]:
@@ -178,7 +174,7 @@ def test_unsequenced_commands_are_unchecked_and_bad_sequences_raise() -> None:
 @pytest.mark.skipif("c" not in BACKENDS, reason="no C compiler")
 def test_c_and_numpy_stage_agree() -> None:
     rng = np.random.default_rng(5)
-    stage = _bind_stage(native.load())
+    stage = bind_stage(native.load())
     for _ in range(300):
         m, n = int(rng.integers(1, 4)), int(rng.integers(1, 9))
         rows = rng.integers(-5, 300, (m, n, 8)).astype(np.int32)
@@ -189,7 +185,7 @@ def test_c_and_numpy_stage_agree() -> None:
         stale = rng.integers(0, 3, n).astype(np.int64)
         out = [np.full((n, 8), 77, np.int32) for _ in range(2)]
         lasts, stales = [last.copy(), last.copy()], [stale.copy(), stale.copy()]
-        _stage_numpy(rows, seq, out[0], lasts[0], missed, 6, stales[0])
+        stage_numpy(rows, seq, out[0], lasts[0], missed, 6, stales[0])
         ptr = [ctypes.c_void_p(a.ctypes.data) for a in (rows, seq, out[1], lasts[1], missed)]
         stage(n, m, *ptr, 6, ctypes.c_void_p(stales[1].ctypes.data))
         np.testing.assert_array_equal(out[0], out[1])
@@ -236,7 +232,7 @@ def test_bound_sequence_state_and_in_place_fw_stage(backend: str) -> None:
     # one call over every field's robots, in place (rows and command are the same array)
     commands[..., 0] = 1
     seq = np.array([[39, 41], [40, 0], [41, 41]], np.int32)
-    _stage_numpy(commands.reshape(1, k * n, 8), seq.reshape(1, k * n),
+    stage_numpy(commands.reshape(1, k * n, 8), seq.reshape(1, k * n),
                  commands.reshape(k * n, 8), last.reshape(-1), missed.reshape(-1), 6,
                  stale.reshape(-1))  # fmt: skip
     assert last.tolist() == [[40, 41], [40, 40], [41, 41]]
