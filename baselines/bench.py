@@ -192,7 +192,8 @@ def bench_core(repeats: int) -> list[Row]:
 
 def bench_skills(repeats: int) -> list[Row]:
     """Cost of one dynamic-kick plan (section 4) and of one ERRT plan around robots."""
-    from classical.kick_plan import PlanParams, benchmark_plan
+    from classical.kick_params import PlanParams
+    from classical.kick_plan import benchmark_plan
 
     fixed = benchmark_plan(n=2000, repeat=max(1, repeats))
     adaptive = benchmark_plan(

@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.report import write_json, write_table
+
 SPECIAL = ("zero", "random")
 
 
@@ -186,12 +188,9 @@ def run(args: argparse.Namespace) -> int:
     print(table)
     slim = {k: {m: v for m, v in r.items() if m != "per_episode"} for k, r in results.items()}
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(slim, indent=2))
-        print(f"\nwrote {args.json}")
+        write_json(args.json, slim)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "evaluate.md").write_text(table + "\n")
+        write_table(args.out, "evaluate.md", table)
         plot(results, args.out / "evaluate.png")
         print(f"wrote {args.out / 'evaluate.md'} and {args.out / 'evaluate.png'}")
     return 0

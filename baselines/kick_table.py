@@ -11,11 +11,12 @@ the plan's p and q axes) beside the profiles planned at the start of the run (Fi
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from baselines.report import write_json, write_table
 
 SPEEDS = (0.5, 1.0, 1.5, 2.0, 3.0)
 ANGLES = (-60.0, -30.0, 0.0, 30.0, 60.0)
@@ -145,13 +146,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"Dynamic kick, {args.episodes} episodes per cell from seed {args.seed}\n")
     print(table)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(grid, indent=2))
-        print(f"\nwrote {args.json}")
+        write_json(args.json, grid)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "kick_table.md").write_text(table + "\n")
-        (args.out / "kick_grid.json").write_text(json.dumps(grid, indent=2))
+        write_table(args.out, "kick_table.md", table)
+        write_json(args.out / "kick_grid.json", grid, announce=False)
         runs = [(f"|V_B| = {s} m/s, {a:g}°", profile_run(args.seed, s, a))
                 for s, a in ((1.0, 0.0), (2.0, 30.0))]  # fmt: skip
         plot_profiles(runs, args.out / "kick_profiles.png")

@@ -18,11 +18,12 @@ full grid and a figure of the kicker's paths in the best cells, as in the paper'
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from baselines.report import write_json, write_table
 
 ANGLES = (130, 160)
 DISTANCES_MM = tuple(range(119, 190, 10))
@@ -191,20 +192,17 @@ def run(args: argparse.Namespace) -> int:
     print(f"Table 4 protocol, {args.episodes} episodes per cell from seed {args.seed}\n")
     print(table)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         slim = {a: {n: {k: v for k, v in row.items() if not k.endswith("_std")}
                     for n, row in algos.items()} for a, algos in best.items()}  # fmt: skip
-        args.json.write_text(json.dumps(slim, indent=2))
-        print(f"\nwrote {args.json}")
+        write_json(args.json, slim)
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "table4.md").write_text(table + "\n")
+        write_table(args.out, "table4.md", table)
         grid = {
             a: {n: {str(d): {k: v for k, v in c.items() if k != "per_episode"}
                     for d, c in cells.items()} for n, cells in algos.items()}
             for a, algos in result["grid"].items()
         }  # fmt: skip
-        (args.out / "table4_grid.json").write_text(json.dumps(grid, indent=2))
+        write_json(args.out / "table4_grid.json", grid, announce=False)
         plot_paths(best, args.episodes, args.seed, args.out / "fig10_paths.png")
         print(f"wrote {args.out}/table4.md, table4_grid.json, fig10_paths.png")
     return 0

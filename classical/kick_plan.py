@@ -66,9 +66,10 @@ from classical.motion import (
     max_reach,
     max_reach_profile,
 )
+from classical.roots import bisect, newton, scan
 from classical.world_state import wrap_angle
 
-__all__ = ["KickPlan", "PlanParams", "benchmark_plan", "plan"]
+__all__ = ["benchmark_plan", "plan"]
 
 _SQRT1_2 = math.sqrt(0.5)
 STOPPED = "ball_stopped"
@@ -80,8 +81,6 @@ OVERSHOOT = "overshoot"
 
 _Geometry = Callable[[float], tuple[float, float, float, float, float, float, float, float]]
 """The per-T geometry of one plan (see :func:`_geometry`)."""
-_Residual = Callable[[float], tuple[float, float]]
-"""``T -> (f(T), f'(T))`` with ``f(T) = d(T) - d^(p)(T)``."""
 
 
 class _Solve(NamedTuple):
@@ -276,18 +275,18 @@ def _plan(
         reason = "" if f_lo <= P.overshoot_tolerance else OVERSHOOT
         return None, solved(t_lo, 0, True, reason, f_lo)
 
-    bracket = _scan(f, t_lo, t_cap)
+    bracket = scan(f, t_lo, t_cap)
     if bracket is None:
         return _no_root(CATCH, geometry, t_cap, P, yaw, method, evaluations, px, py, sp, sq), None
     t_a, t_b, f_b = bracket
     if f_b == 0.0:
         T, iterations, converged, res = t_b, 0, True, f_b
     elif method == "bisection":
-        T, iterations, converged, res = _bisect(f, t_a, t_b, P)
+        T, iterations, converged, res = bisect(f, t_a, t_b, P.max_iter, P.tol_time)
     else:
         if T0 is None:
             T0 = min(pieces[-1][0], t_cap)  # the ball's stopping time
-        T, iterations, converged, res = _newton(f, t_a, t_b, T0, P)
+        T, iterations, converged, res = newton(f, t_a, t_b, T0, P.max_iter, P.tol_time)
     return None, solved(T, iterations, converged, "", res)
 
 
@@ -387,77 +386,6 @@ def _time_cap(
                 t_cap = min(t_cap, t0 + tau)
                 break
     return t_cap
-
-
-def _scan(f: _Residual, t_lo: float, t_cap: float) -> tuple[float, float, float] | None:
-    """The first sign change of ``f`` from ``t_lo`` (where ``f < 0``) in growing steps
-    (0.05 s, doubling): ``(t_a, t_b, f(t_b))`` with ``f(t_a) < 0 <= f(t_b)``, or None when
-    ``f`` stays negative up to ``t_cap``."""
-    t_a = t_lo
-    step = 0.05
-    while True:
-        t_b = min(t_a + step, t_cap)
-        f_b, _ = f(t_b)
-        if f_b >= 0.0:
-            return t_a, t_b, f_b
-        if t_b >= t_cap:
-            return None
-        t_a = t_b
-        step *= 2.0
-
-
-def _bisect(f: _Residual, t_a: float, t_b: float, P: PlanParams) -> tuple[float, int, bool, float]:
-    """Bisection on ``[t_a, t_b]``: ``(T, iterations, converged, f(T))``."""
-    iterations = 0
-    converged = False
-    while iterations < P.max_iter:
-        iterations += 1
-        T = 0.5 * (t_a + t_b)
-        fm, _ = f(T)
-        if fm < 0.0:
-            t_a = T
-        else:
-            t_b = T
-        if t_b - t_a <= P.tol_time:
-            converged = True
-            break
-    T = 0.5 * (t_a + t_b)
-    res, _ = f(T)
-    return T, iterations, converged, res
-
-
-def _newton(
-    f: _Residual, t_a: float, t_b: float, T0: float, P: PlanParams
-) -> tuple[float, int, bool, float]:
-    """Newton's method from ``T0`` (clipped into ``[t_a, t_b]``), safeguarded by bisection:
-    ``(T, iterations, converged, f(T))``."""
-    iterations = 0
-    converged = False
-    T = min(max(T0, t_a), t_b)
-    fT, dfT = f(T)
-    newton_last = True
-    prev_abs = math.inf
-    while iterations < P.max_iter:
-        if fT < 0.0:
-            t_a = T
-        else:
-            t_b = T
-        # Newton, unless the last Newton step did not halve |f| or this one leaves the
-        # bracket: then bisect (the safe fallback)
-        T_new = T - fT / dfT if dfT > 0.0 else math.nan
-        use_newton = (t_a < T_new < t_b) and not (newton_last and abs(fT) > 0.5 * prev_abs)
-        if not use_newton:
-            T_new = 0.5 * (t_a + t_b)
-        newton_last = use_newton
-        step_size = abs(T_new - T)
-        prev_abs = abs(fT)
-        T = T_new
-        fT, dfT = f(T)
-        iterations += 1
-        if step_size <= P.tol_time or fT == 0.0:
-            converged = True
-            break
-    return T, iterations, converged, fT
 
 
 # ---------------------------------------------------------------------------------------

@@ -388,6 +388,12 @@ class ThrowInKicker:
         )
 
 
+def _on_ball_path(ball: np.ndarray, u: np.ndarray, me: np.ndarray) -> np.ndarray:
+    """The point of the ball's path (from ``ball`` along the unit vector ``u``) nearest to
+    ``me``, the ball itself when ``me`` is behind it."""
+    return ball + u * max(0.0, float(np.dot(me - ball, u)))
+
+
 @dataclass(frozen=True)
 class Receiver:
     """Waits for a pass: faces the ball, steps into the path of a ball rolling towards it
@@ -403,8 +409,7 @@ class Receiver:
         target = me
         speed = math.hypot(*v)
         if speed > self.moving_m_s and float(np.dot(me - ball, v)) > 0.0:
-            u = v / speed
-            target = ball + u * float(np.dot(me - ball, u))
+            target = _on_ball_path(ball, v / speed, me)
         return drive_to(world, row, target, ball, self.gains, dribble=self.dribble)
 
 
@@ -429,8 +434,7 @@ class Interceptor:
         me = world.robots[row, :2]
         speed = math.hypot(*v)
         if speed > self.moving_m_s:
-            u = v / speed
-            target = ball + u * max(0.0, float(np.dot(me - ball, u)))
+            target = _on_ball_path(ball, v / speed, me)
             return drive_to(world, row, target, ball, self.gains)
         seg = world.robots[self.receiver_row, :2] - ball
         length = math.hypot(*seg)
