@@ -19,8 +19,16 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from firmware_model.firmware import Firmware
+    from firmware_model.frame import FrameDecoder
+    from firmware_model.packet import RobotCommand
+    from firmware_model.plant import RigidBodyPlant
+    from firmware_model.radio import RadioChannel
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -95,10 +103,47 @@ def run_skills(args: argparse.Namespace) -> None:
     )
 
 
+def _send_frames(
+    commands: list[RobotCommand],
+    frames: int,
+    radio: RadioChannel,
+    decoders: list[FrameDecoder],
+    fw: Firmware,
+    plant: RigidBodyPlant,
+) -> list[tuple[int, float, float]]:
+    """Send ``commands`` for ``frames`` radio frames through the radio, the decoders and the
+    firmware onto the plant; the kicks as ``(robot, t, ball speed)``."""
+    from firmware_model.config import FRAME_RATE_HZ
+    from firmware_model.frame import encode_frame
+
+    n = len(commands)
+    frame_dt = 1.0 / FRAME_RATE_HZ
+    steps_per_frame = int(round(frame_dt / fw.physics_dt))
+    kicks: list[tuple[int, float, float]] = []
+    for k in range(frames):
+        t = k * frame_dt
+        radio.transmit(encode_frame(commands, sequence=k, timestamp_ms=int(t * 1000)), t)
+        arrived = radio.receive(t + frame_dt)
+        received: list[RobotCommand | None] = [None] * n
+        for data in arrived:
+            for i in range(n):
+                cmd = decoders[i].extract(data, i)
+                if cmd is not None:
+                    received[i] = cmd
+        fw.receive(received)
+        for _ in range(steps_per_frame):
+            fw.wheel_speed[:] = plant.wheel_speeds()
+            fw.step()
+            plant.step(fw.wheel_force)
+            for i in np.flatnonzero(fw.kick_speed > 0):
+                kicks.append((int(i), t, float(fw.kick_speed[i])))
+    return kicks
+
+
 def run_firmware(args: argparse.Namespace) -> int:
     from firmware_model.config import FRAME_RATE_HZ, default_config, radio_preset
     from firmware_model.firmware import Firmware
-    from firmware_model.frame import FrameDecoder, encode_frame
+    from firmware_model.frame import FrameDecoder
     from firmware_model.packet import KICK_ARM, KICK_FORCED, RobotCommand
     from firmware_model.plant import RigidBodyPlant
     from firmware_model.radio import RadioChannel
@@ -130,27 +175,8 @@ def run_firmware(args: argparse.Namespace) -> int:
         )
         for i, (vx, vy, w) in enumerate(wanted)
     ]
-    frame_dt = 1.0 / FRAME_RATE_HZ
     frames = int(round(args.seconds * FRAME_RATE_HZ))
-    steps_per_frame = int(round(frame_dt / fw.physics_dt))
-    kicks: list[tuple[int, float, float]] = []
-    for k in range(frames):
-        t = k * frame_dt
-        radio.transmit(encode_frame(commands, sequence=k, timestamp_ms=int(t * 1000)), t)
-        arrived = radio.receive(t + frame_dt)
-        received: list[RobotCommand | None] = [None] * n
-        for data in arrived:
-            for i in range(n):
-                cmd = decoders[i].extract(data, i)
-                if cmd is not None:
-                    received[i] = cmd
-        fw.receive(received)
-        for _ in range(steps_per_frame):
-            fw.wheel_speed[:] = plant.wheel_speeds()
-            fw.step()
-            plant.step(fw.wheel_force)
-            for i in np.flatnonzero(fw.kick_speed > 0):
-                kicks.append((int(i), t, float(fw.kick_speed[i])))
+    kicks = _send_frames(commands, frames, radio, decoders, fw, plant)
 
     print(
         f"RoboDragons firmware demo: {n} robots, {frames} frames at {FRAME_RATE_HZ} Hz, "

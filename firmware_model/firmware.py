@@ -88,7 +88,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import operator
-import struct
 from collections.abc import Sequence
 from types import SimpleNamespace
 
@@ -104,12 +103,11 @@ from firmware_model.native import (
     BUFFER_FIELDS,
     CMD_FIELDS,
     Buffers,
-    data_address,
     select_backend,
 )
 from firmware_model.packet import RobotCommand
 from firmware_model.params import build_params, ticks_per_step, validate_config
-from firmware_model.sequence import bind_stage, sequence_row, stage_numpy
+from firmware_model.sequence import FrameStager, stage_numpy
 
 # envs/radio_queue.py imports the NumPy staging from here until it imports
 # firmware_model.sequence.stage_numpy; delete this alias then.
@@ -124,7 +122,6 @@ BACKENDS = ("auto", "c", "numpy")
 
 N_WHEELS = kinematics.N_WHEELS
 
-_MAX_STAGED = 8  # frames of one delivery staged without allocating
 _COMMAND_FIELDS = operator.attrgetter(
     "speed", "direction", "dribble", "rotate_cw", "angular_speed", "kick_power", "kick_mode"
 )
@@ -231,24 +228,9 @@ class Firmware:
         self._stale = robots(np.int64)
 
         self._command_list = [0] * (n * CMD_FIELDS)
-        self._pack_command = functools.partial(
-            struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._command).cast("B"), 0
-        )
-        # the rows and sequence numbers of up to _MAX_STAGED frames, packed in place before
-        # fw_stage (slot 0: the one frame of stage_commands)
-        self._rows_m = np.zeros((_MAX_STAGED, n, CMD_FIELDS), dtype=np.int32)
-        self._seq_m = np.full((_MAX_STAGED, n), -1, dtype=np.int32)
-        self._rows1, self._seq1 = self._rows_m[:1], self._seq_m[:1]
-        self._row_struct = struct.Struct(f"={n * CMD_FIELDS}i")
-        self._seq_struct = struct.Struct(f"={n}i")
-        self._mv_rows = memoryview(self._rows_m).cast("B")
-        self._mv_seq = memoryview(self._seq_m).cast("B")
-        self._pack_rows = functools.partial(self._row_struct.pack_into, self._mv_rows, 0)
-        self._pack_sequence = functools.partial(self._seq_struct.pack_into, self._mv_seq, 0)
-
         self._backend = self._select_backend(backend)
         self._buffers = Buffers()
-        self._c_step = self._c_receive = self._c_stage = None
+        self._c_step = self._c_receive = None
         self._refresh_pointers()
         self.reset()
 
@@ -270,18 +252,8 @@ class Firmware:
             buffers = ctypes.addressof(self._buffers)
             self._c_step = functools.partial(self._lib.fw_step, params, buffers)
             self._c_receive = functools.partial(self._lib.fw_receive, params, buffers)
-            self._c_stage = bind_stage(self._lib)
             self._step_impl = self._c_step
             self._receive_impl = self._c_receive
-            self._stage_one = functools.partial(
-                self._c_stage,
-                self._n,
-                1,
-                *map(data_address, (self._rows1, self._seq1, self._command)),
-                *map(data_address, (self._last_sequence, self._missed)),
-                self._params.watchdog_frames,
-                data_address(self._stale),
-            )
         else:
             arrays = SimpleNamespace(**{f: getattr(self, "_" + f) for f in BUFFER_FIELDS})
             self._step_impl = functools.partial(
@@ -290,7 +262,15 @@ class Firmware:
             self._receive_impl = functools.partial(
                 firmware_numpy.receive, self._params, arrays, self._config.geometry
             )
-            self._stage_one = self._stage_one_numpy
+        self._stager = FrameStager(
+            self._command,
+            self._last_sequence,
+            self._missed,
+            self._stale,
+            self._params.watchdog_frames,
+            self._flat,
+            self._lib if self._backend == "c" else None,
+        )
 
     # ---------------------------------------------------------------- properties
 
@@ -507,9 +487,6 @@ class Firmware:
                 new[key][...] = getattr(self, key)
         for key, value in new.items():
             setattr(self, key, value)
-        self._pack_command = functools.partial(
-            struct.Struct(f"={n * CMD_FIELDS}i").pack_into, memoryview(self._command).cast("B"), 0
-        )
         self._refresh_pointers()
 
     # ---------------------------------------------------------------- reset
@@ -592,17 +569,7 @@ class Firmware:
         Raises:
             ValueError: ``len(commands) != n_robots``, or a bad ``sequence``.
         """
-        if len(commands) != self._n:
-            raise ValueError(f"expected {self._n} commands, got {len(commands)}")
-        if sequence is None:
-            self._pack_command(*self._flat(commands))
-            return
-        if type(sequence) is int and 0 <= sequence <= 0xFFFF:  # the common case, fast
-            self._pack_sequence(*[sequence] * self._n)
-        else:
-            self._pack_sequence(*sequence_row(sequence, self._n))
-        self._pack_rows(*self._flat(commands))
-        self._stage_one()
+        self._stager.stage_commands(commands, sequence)
 
     def _flat(self, commands: Sequence[RobotCommand | None]) -> list[int]:
         """One frame's commands as the command buffer's flat int list (a row whose valid
@@ -632,54 +599,7 @@ class Firmware:
         Raises:
             ValueError: a frame without ``n_robots`` commands, or a bad ``sequence``.
         """
-        if len(frames) == 1:  # the common case: one frame per delivery
-            commands, sequence = frames[0]
-            if sequence is None:
-                sequence = [None] * self._n
-            self.stage_commands(commands, sequence)
-            return
-        n = self._n
-        m = len(frames)
-        if m > _MAX_STAGED:
-            rows = np.zeros((m, n, CMD_FIELDS), dtype=np.int32)
-            seq = np.empty((m, n), dtype=np.int32)
-        else:
-            rows, seq = self._rows_m[:m], self._seq_m[:m]
-        row_bytes, seq_bytes = self._row_struct.size, self._seq_struct.size
-        mv_rows, mv_seq = memoryview(rows).cast("B"), memoryview(seq).cast("B")
-        for f, (commands, sequence) in enumerate(frames):
-            if len(commands) != n:
-                raise ValueError(f"expected {n} commands, got {len(commands)}")
-            if type(sequence) is int and 0 <= sequence <= 0xFFFF:
-                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *[sequence] * n)
-            else:
-                self._seq_struct.pack_into(mv_seq, f * seq_bytes, *sequence_row(sequence, n))
-            self._row_struct.pack_into(mv_rows, f * row_bytes, *self._flat(commands))
-        self._stage_sequenced(rows, seq)
-
-    def _stage_one_numpy(self) -> None:
-        self._stage_sequenced(self._rows1, self._seq1)
-
-    def _stage_sequenced(self, rows: NDArray[np.int32], seq: NDArray[np.int32]) -> None:
-        """``fw_stage`` (C backend) or :func:`~firmware_model.sequence.stage_numpy` on (m, n, 8)
-        rows."""
-        wf = self._params.watchdog_frames
-        if self._backend == "c":
-            self._c_stage(
-                self._n,
-                rows.shape[0],
-                data_address(rows),
-                data_address(seq),
-                data_address(self._command),
-                data_address(self._last_sequence),
-                data_address(self._missed),
-                wf,
-                data_address(self._stale),
-            )
-        else:
-            stage_numpy(
-                rows, seq, self._command, self._last_sequence, self._missed, wf, self._stale
-            )
+        self._stager.stage_frames(frames)
 
     def receive_staged(self) -> None:
         """Run the communication and command modules on the commands that
