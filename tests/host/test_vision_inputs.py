@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from host.proto import SSL_WrapperPacket
+from host.proto.checks import REJECT_KINDS, VisionDecodeError
 from host.ssl_log import (
     MAX_RECORD_BYTES,
     SSLLogFormatError,
@@ -25,8 +26,6 @@ from host.ssl_log import (
 from host.tracker import Tracker
 from host.vision_io import (
     CLOCK_RESYNC_PACKETS,
-    REJECT_KINDS,
-    VisionDecodeError,
     VisionReceiver,
     VisionSender,
     detection_to_wrapper,

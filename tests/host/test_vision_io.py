@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from host.proto import SSL_GeometryData, SSL_WrapperPacket
+from host.proto.checks import VisionDecodeError
 from host.ssl_log import (
     LOG_HEADER,
     MESSAGE_SSL_REFBOX_2013,
@@ -25,7 +26,6 @@ from host.ssl_log import (
     SSLLogWriter,
 )
 from host.vision_io import (
-    VisionDecodeError,
     VisionReceiver,
     VisionSender,
     detection_to_wrapper,
