@@ -6,7 +6,7 @@ the velocity profiles of Figs. 8 and 9, is :func:`classical.kick_plan.plan` (its
 :class:`DynamicKick` is the skill: every 1/60 s frame it replans from the tracker's state
 (the paper's "by iterating this process") and sends the plan's velocity one frame ahead;
 near the ball it closes the gap and kicks (see the class docstring for the modes and the
-fallback when the paper's assumptions fail).
+fallback when the paper's assumptions fail; their geometry is :mod:`classical.kick_fallback`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import math
 from dataclasses import dataclass, field
 
 from classical.field import BallConfig, FieldConfig
-from classical.kick_ball import ball_at, ball_pieces, kick_heading, time_to_travel
+from classical.kick_ball import ball_pieces, kick_heading, time_to_travel
+from classical.kick_fallback import behind_ball_velocity, first_intercept, hold_velocity
 from classical.kick_params import APPROACH_MARGIN_M, KickPlan, PlanParams
 from classical.kick_plan import OVERSHOOT, plan
 from classical.motion import reach_time
@@ -441,15 +442,13 @@ class DynamicKick:
             self._last_T = pl.T
             return pl, cvx, cvy, pl.omega, o.gap < P.offset - self._contact + 0.1
         self._last_T = None
-        spot = self._intercept(o.x, o.y, o.vx, o.vy, o.yaw, o.bx, o.by, o.bvx, o.bvy, o.switch)
+        spot = self._intercept(o)
         if spot is not None:
             self.mode = INTERCEPT
             cvx, cvy, omega = self._hold(o.x, o.y, o.yaw, spot)
             return pl, cvx, cvy, omega, o.dist < 1.0
         self.mode = FALLBACK
-        cvx, cvy, omega = self._go_behind(
-            o.x, o.y, o.bx, o.by, o.bvx, o.bvy, o.hx, o.hy, o.err, o.bearing_rate
-        )
+        cvx, cvy, omega = self._go_behind(o)
         return pl, cvx, cvy, omega, -0.02 < o.gap < o.window
 
     def _shape(self, cvx: float, cvy: float) -> tuple[float, float, tuple[float, float] | None]:
@@ -495,30 +494,20 @@ class DynamicKick:
             self._kick_error(o.yaw, omega, prev[0], prev[1], o.bx, o.by) < self.arm_tolerance
         )
 
-    def _intercept(
-        self,
-        x: float,
-        y: float,
-        vx: float,
-        vy: float,
-        yaw: float,
-        bx: float,
-        by: float,
-        bvx: float,
-        bvy: float,
-        switch: float | None,
-    ) -> tuple[float, float, float] | None:
+    def _intercept(self, o: _Seen) -> tuple[float, float, float] | None:
         """The earliest spot on the ball's predicted path (Eq. (1)) where the robot, facing
         the kick heading, can wait ``intercept_margin`` before the ball arrives, with the
         ball running into its front there. Returns ``(x, y, heading)`` of the robot there,
         or None."""
         P = self.params
+        x, y, vx, vy, yaw = o.x, o.y, o.vx, o.vy, o.yaw
+        bx, by, bvx, bvy = o.bx, o.by, o.bvx, o.bvy
         vb = math.hypot(bvx, bvy)
         if vb < P.min_ball_speed:
             self._spot = None
             return None
         ux, uy = bvx / vb, bvy / vb
-        pieces = ball_pieces(vb, P.ball_decel, switch, P.slide_decel)
+        pieces = ball_pieces(vb, P.ball_decel, o.switch, P.slide_decel)
         if self._spot is not None:
             # keep the spot chosen earlier while the ball still runs through it and the
             # robot can be there before it (else the spot recedes with the margin)
@@ -534,42 +523,22 @@ class DynamicKick:
                 ):
                     return px, py, aim
             self._spot = None
-        gx, gy = self.target
-        hl, hw = P.half_length, P.half_width
-        t = 2.0 * self._dt
-        while t <= 3.0:
-            s, vf, _ = ball_at(pieces, t)
-            if vf < P.min_ball_speed:
-                return None
-            fx, fy = bx + s * ux, by + s * uy
-            if abs(fx) > hl or abs(fy) > hw:
-                return None
-            aim = kick_heading(fx, fy, gx, gy, 0.0, 0.0, P.kick_speed)
-            hx, hy = math.cos(aim), math.sin(aim)
-            if vf * (ux * hx + uy * hy) < -self.incoming_speed:
-                # the ball's centre at the front's centre when it arrives
-                px, py = fx - self._contact * hx, fy - self._contact * hy
-                turn = abs(wrap_angle(aim - yaw)) / (0.5 * self.max_turn_rate)
-                reach = max(
-                    reach_time(px - x, py - y, vx, vy, P.max_accel, P.max_decel, P.max_speed), turn
-                )
-                if reach + self.intercept_margin <= t:
-                    self._spot = (fx, fy, aim)
-                    return px, py, aim
-            t += 2.0 * self._dt
-        return None
+        found = first_intercept(
+            P, pieces, (x, y, vx, vy, yaw), (bx, by, ux, uy), self.target, self._contact,
+            2.0 * self._dt, self.incoming_speed, 0.5 * self.max_turn_rate, self.intercept_margin,
+        )  # fmt: skip
+        if found is None:
+            return None
+        px, py, aim, fx, fy = found
+        self._spot = (fx, fy, aim)
+        return px, py, aim
 
     def _hold(
         self, x: float, y: float, yaw: float, spot: tuple[float, float, float]
     ) -> tuple[float, float, float]:
         """Field velocity and yaw rate to reach the intercept spot and wait there."""
-        P = self.params
         px, py, aim = spot
-        ex, ey = px - x, py - y
-        e = math.hypot(ex, ey)
-        speed = min(math.sqrt(P.max_decel * e), self.position_gain * e, P.max_speed)
-        cvx = speed * ex / e if e > 1e-9 else 0.0
-        cvy = speed * ey / e if e > 1e-9 else 0.0
+        cvx, cvy = hold_velocity(self.params, x, y, px, py, self.position_gain)
         return cvx, cvy, self._servo(wrap_angle(aim - yaw), 0.0)
 
     def _filter_yaw(self, yaw_tracker: float) -> float:
@@ -607,44 +576,10 @@ class DynamicKick:
         w = rate + self.heading_gain * err
         return min(max(w, -self.max_turn_rate), self.max_turn_rate)
 
-    def _go_behind(
-        self,
-        x: float,
-        y: float,
-        bx: float,
-        by: float,
-        bvx: float,
-        bvy: float,
-        hx: float,
-        hy: float,
-        err: float,
-        rate: float,
-    ) -> tuple[float, float, float]:
+    def _go_behind(self, o: _Seen) -> tuple[float, float, float]:
         """The fallback: field velocity and yaw rate towards the point behind the ball."""
-        P = self.params
-        back = P.offset + self.standoff
-        # the robot in the kick frame of the ball (a < 0: behind the ball)
-        rx, ry = x - bx, y - by
-        a = rx * hx + ry * hy
-        c = -rx * hy + ry * hx
-        if a > -P.offset and abs(c) < self.clearance:
-            side = 1.0 if c >= 0.0 else -1.0
-            tx = bx - back * hx - side * self.clearance * hy
-            ty = by - back * hy + side * self.clearance * hx
-        else:
-            tx = bx - back * hx
-            ty = by - back * hy
-        ex, ey = tx - x, ty - y
-        e = math.hypot(ex, ey)
-        corr = min(math.sqrt(P.max_decel * e), self.position_gain * e, P.max_speed)
-        # follow the ball's motion, except towards the robot's front: a robot already behind
-        # the ball lets an incoming ball run into its front rather than back away from it
-        toward = bvx * hx + bvy * hy
-        cvx, cvy = bvx, bvy
-        if toward < 0.0 and a < -P.offset:
-            cvx -= toward * hx
-            cvy -= toward * hy
-        if e > 1e-9:
-            cvx += corr * ex / e
-            cvy += corr * ey / e
-        return cvx, cvy, self._servo(err, rate)
+        cvx, cvy = behind_ball_velocity(
+            self.params, o.x, o.y, o.bx, o.by, o.bvx, o.bvy, o.hx, o.hy,
+            self.standoff, self.clearance, self.position_gain,
+        )  # fmt: skip
+        return cvx, cvy, self._servo(o.err, o.bearing_rate)
