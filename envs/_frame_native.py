@@ -269,6 +269,17 @@ class PipelineCore(ctypes.Structure):
         ("qpos", _ptr),
         ("qvel", _ptr),
         ("out", _ptr),
+        ("n_robots", _i32),
+        ("ball_v", _i32),
+        ("true_robots", _ptr),
+        ("true_ball", _ptr),
+        ("track", _ptr),
+        ("world", _ptr),
+        ("tracker", _ptr),
+        ("track_frames", _ptr),
+        ("n_track_frames", _i32),
+        ("pad_", _i32),
+        ("world_query", _ptr),
     ]
 
 

@@ -35,6 +35,7 @@ from firmware_model.native import (
     check_sizes,
     data_address,
 )
+from host.tracker_config import COUNTERS
 
 __all__ = [
     "FRAME_FIELDS",
@@ -92,17 +93,7 @@ TRACKER_POINTERS: tuple[str, ...] = (
     "camera_t",
     "t_last",
     "jump_t",
-    "frames",
-    "stale_frames",
-    "robot_resets",
-    "ball_outliers",
-    "ball_resets",
-    "stale_measurements",
-    "bad_times",
-    "bad_positions",
-    "bad_orientations",
-    "clock_outliers",
-    "clock_jumps",
+    *COUNTERS,
 )
 """The state pointers of ``tb_tracker``, in order."""
 

@@ -322,11 +322,35 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
 
 size_t pl_core_size(void) { return sizeof(pl_core); }
 
+/* Core.true_state's arrays: robots (x, y, yaw, vx, vy, omega) from the first 3 n of qpos
+ * and qvel, the yaw wrapped as NumPy's mod(yaw + pi, 2 pi) - pi; the ball's free joint. */
+static void write_truth(const pl_core *c) {
+    const int32_t n = c->n_robots;
+    for (int32_t i = 0; i < c->n_fields; ++i) {
+        const double *q = c->qpos + (int64_t)i * c->nq, *v = c->qvel + (int64_t)i * c->nv;
+        double *o = c->true_robots + (int64_t)i * n * 6;
+        for (int32_t j = 0; j < n; ++j, o += 6) {
+            o[0] = q[3 * j];
+            o[1] = q[3 * j + 1];
+            o[2] = pl_mod(q[3 * j + 2] + PL_PI, PL_TWO_PI) - PL_PI;
+            o[3] = v[3 * j];
+            o[4] = v[3 * j + 1];
+            o[5] = v[3 * j + 2];
+        }
+        double *b = c->true_ball + (int64_t)i * 6;
+        for (int32_t j = 0; j < 3; ++j) {
+            b[j] = q[c->ball_q + j];
+            b[3 + j] = v[c->ball_v + j];
+        }
+    }
+}
+
 int32_t pl_core_step(const pl_core *c) {
     const pl_vision *vs = c->vision;
     const int32_t k = c->n_fields;
     for (int32_t i = 0; i < k; ++i)
         if (vs->count[i] >= vs->cap) return 4;
+    if (c->track && c->n_track_frames < vs->rounds) return -3;
     const int32_t rc = pl_radio_send(c->radio, k, NULL, c->t_arr, c->rows, c->send_no,
                                      c->slot_out);
     if (rc) return rc; /* a full ring (nothing done) or -1 */
@@ -334,6 +358,7 @@ int32_t pl_core_step(const pl_core *c) {
         return -2;
     sim_frame_batch((const sim_context *const *)c->ctx, k, c->deliver, c->post, c->n_kicks,
                     c->qpos, c->qvel);
+    if (c->true_robots) write_truth(c);
     int32_t kicks = 0;
     for (int32_t i = 0; i < k; ++i) {
         kicks += c->n_kicks[i];
@@ -345,6 +370,10 @@ int32_t pl_core_step(const pl_core *c) {
     if (pl_vision_observe(vs, k, NULL, c->t, ball, c->nq, 3, c->qpos, c->nq, 3)) return -1;
     const int32_t rounds = pl_vision_poll(vs, k, NULL, c->t, 1);
     if (rounds < 0) return -1;
+    if (c->track) {
+        for (int32_t j = 0; j < rounds; ++j) c->track(c->tracker, c->track_frames[j]);
+        if (c->world) c->world(c->tracker, c->world_query);
+    }
     c->out[0] = kicks;
     c->out[1] = rounds;
     return 0;

@@ -153,6 +153,10 @@ int32_t pl_radio_stage(const pl_radio *s, int32_t m, const int64_t *fields, cons
 
 /* ------------------------------------------------------------------ one frame */
 
+/* A C call of another library that pl_core_step makes for its caller: fn(state, args)
+ * (the host's tracker: tb_update / tb_world of host/csrc/tracker_batch.c). */
+typedef void (*pl_hook)(const void *state, const void *args);
+
 /* Everything pl_core_step needs for a frame of every field (envs.core.Core's fast path);
  * the pointers stay valid between frames (Python rebinds what grows). */
 typedef struct {
@@ -177,6 +181,19 @@ typedef struct {
     uint8_t *kicked;                        /* (K,) out: n_kicks > 0 */
     double *qpos, *qvel;                    /* (K, nq), (K, nv) out */
     int32_t *out;                           /* (2,) out: total kicks, vision rounds */
+    /* the ground truth after the frame (Core.true_state), not written when NULL */
+    int32_t n_robots;                       /* robots per field: qpos / qvel 3 n first */
+    int32_t ball_v;                         /* first qvel address of the ball */
+    double *true_robots;                    /* (K, n, 6) x y yaw (wrapped) vx vy omega */
+    double *true_ball;                      /* (K, 6) x y z vx vy vz */
+    /* the host's tracker, fed with the poll's rounds (not called when track is NULL) */
+    pl_hook track;                          /* track(tracker, track_frames[j]) per round j */
+    pl_hook world;                          /* then world(tracker, world_query) if set */
+    const void *tracker;
+    const void *const *track_frames;        /* (n_track_frames,) one per round buffer */
+    int32_t n_track_frames;                 /* >= the vision's rounds */
+    int32_t pad_;
+    const void *world_query;
 } pl_core;
 
 size_t pl_core_size(void);
@@ -184,11 +201,16 @@ size_t pl_core_size(void);
 /*
  * One frame of every field: pl_radio_send (t_arr, rows, send_no), pl_radio_stage at t
  * (the firmware's sequence check included),
- * sim_frame_batch, t0 = t and t += frame_time, pl_vision_observe of every field's ball
- * and robots at the new t (the draws in the vision's buffers), pl_vision_poll at t.
+ * sim_frame_batch, the truth (true_robots, true_ball: the yaw wrapped as NumPy's
+ * mod(yaw + pi, 2 pi) - pi), t0 = t and t += frame_time, pl_vision_observe of every
+ * field's ball and robots at the new t (the draws in the vision's buffers),
+ * pl_vision_poll at t, then track(tracker, track_frames[j]) for every round j polled and
+ * world(tracker, world_query).
  * Returns 0 (out[0] kicks, out[1] rounds polled); before doing anything, 4 when a vision
- * ring is full, else pl_radio_send's mask of full radio rings (grow and call again); -2 when a corrupted frame arrived (the caller's queue must not hold any: frames
- * are corrupted only with bit errors, which take the step-by-step path).
+ * ring is full, else pl_radio_send's mask of full radio rings (grow and call again), or -3
+ * when the tracker has fewer frame blocks than the vision has round buffers; -2 when a
+ * corrupted frame arrived (the caller's queue must not hold any: frames are corrupted only
+ * with bit errors, which take the step-by-step path).
  */
 int32_t pl_core_step(const pl_core *c);
 
