@@ -204,6 +204,7 @@ class Core:
         self.tracker = BatchTracker(
             cfg.tracker, k, self.robot_ids, self.robot_team, "auto" if lib else "numpy"
         )
+        self._init_states()
         self._init_fast()
 
     def _setup_robots(self, cfg: SimConfig, world: World) -> None:
@@ -216,6 +217,33 @@ class Core:
         self.frame_dt = self.dt * self.steps_per_frame
         self.nq, self.nv = world.model.nq, world.model.nv
         self._ball_q, self._ball_v = world.ball_qpos_adr, world.ball_qvel_adr
+
+    def _init_states(self) -> None:
+        """The arrays :meth:`true_state` and :meth:`world_view` read, refreshed once per
+        frame (by ``pl_core_step`` itself on the one-call frame), and the tracker's world
+        query bound to them."""
+        k, n = self.n_fields, self.n_robots
+        self._true_robots = np.zeros((k, n, 6))
+        self._true_ball = np.zeros((k, 6))
+        self._truth_fresh = False
+        ones = (np.ones(k, dtype=bool), np.ones((k, n), dtype=bool))
+        for a in ones:
+            a.flags.writeable = False
+        self._visible = ones
+        tr = self.tracker
+        self._world = BatchWorldArrays(
+            t=self.t,
+            ball=np.zeros((k, 6)),
+            ball_visible=np.zeros(k, dtype=bool),
+            robot_ids=tr.robot_ids,
+            robot_team=tr.robot_team,
+            robots=np.zeros((k, n, 6)),
+            robot_visible=np.zeros((k, n), dtype=bool),
+        )
+        w = self._world
+        self._world_query = (self.t, w.ball, w.ball_visible, w.robots, w.robot_visible)
+        self._world_call = tr.bound_world(self._world_query)
+        self._world_fresh = False
 
     def seed(self, seed: int | None) -> None:
         """Reseed the core's noise generator in place (the radio and vision share it)."""
@@ -326,6 +354,7 @@ class Core:
         self._n_touch[idx] = 0
         self.last_touch[idx] = -1
         self._started[idx] = True
+        self._truth_fresh = self._world_fresh = False
 
     def _randomize_pipeline(self, idx: np.ndarray) -> None:
         """The selected fields' randomised vision and radio figures."""
@@ -355,6 +384,7 @@ class Core:
         f.place(ball, ball_vel, robots)
         self.qpos[field] = f.data.qpos
         self.qvel[field] = f.data.qvel
+        self._truth_fresh = False
 
     # ------------------------------------------------------------------ stepping
 
@@ -386,6 +416,7 @@ class Core:
         return arr if fields is None else arr[fields]
 
     def _step_frame(self, fields: np.ndarray | None, rows: np.ndarray) -> None:
+        self._truth_fresh = self._world_fresh = False
         self.radio_queue.send(fields, rows)
         deliver, post = self.radio_queue.stage(fields)
         idx = self._all if fields is None else fields
@@ -449,42 +480,68 @@ class Core:
         self.vision.observe(
             t, qpos[:, b : b + 3], qpos[:, :b].reshape(-1, self.n_robots, 3), fields
         )
-        for frame in self.vision.poll(t, fields):
-            self.tracker.update(
-                frame.t_capture,
-                frame.present,
-                frame.ball_xy,
-                frame.ball_seen,
-                frame.robot_xy,
-                frame.robot_yaw,
-                frame.robot_seen,
-                fields,
-            )
+        self._track(self.vision.poll(t, fields), fields)
+
+    def _track(self, frames: list, fields: np.ndarray | None = None) -> None:
+        """Fold the vision's rounds of ``frames`` into the tracker, oldest first."""
+        update = self.tracker.update
+        for f in frames:
+            update(f.t_capture, f.present, f.ball_xy, f.ball_seen, f.robot_xy, f.robot_yaw,
+                   f.robot_seen, fields)  # fmt: skip
 
     # ------------------------------------------------------------------ state
 
     def world_state(self) -> BatchWorldArrays:
-        """The host's view of every field: the tracker's estimate at each field's time."""
-        return self.tracker.world_arrays(self.t)
+        """The host's view of every field: the tracker's estimate at each field's time
+        (arrays of its own; :meth:`world_view` is the same without the copies)."""
+        w = self.world_view()
+        return BatchWorldArrays(
+            t=self.t.copy(),
+            ball=w.ball.copy(),
+            ball_visible=w.ball_visible.copy(),
+            robot_ids=w.robot_ids,
+            robot_team=w.robot_team,
+            robots=w.robots.copy(),
+            robot_visible=w.robot_visible.copy(),
+        )
+
+    def world_view(self) -> BatchWorldArrays:
+        """:meth:`world_state` in the core's own arrays, without copies: overwritten by the
+        next :meth:`step`, :meth:`reset` or :meth:`place` (keep a copy, or call
+        :meth:`world_state`, to hold on to it); ``t`` is the core's :attr:`t`. Read only."""
+        if not self._world_fresh:
+            self._world_call()
+            self._world_fresh = True
+        return self._world
 
     def true_state(self) -> BatchWorldArrays:
-        """Every field's ground truth (for rewards and metrics; never for observations)."""
+        """Every field's ground truth (for rewards and metrics; never for observations):
+        arrays of its own, but for the visibility masks (all True, read only)."""
+        if not self._truth_fresh:
+            self._fill_truth()
+        return BatchWorldArrays(
+            t=self.t.copy(),
+            ball=self._true_ball.copy(),
+            ball_visible=self._visible[0],
+            robot_ids=self.robot_ids,
+            robot_team=self.robot_team,
+            robots=self._true_robots.copy(),
+            robot_visible=self._visible[1],
+        )
+
+    def _fill_truth(self) -> None:
+        """The truth of :meth:`true_state` from :attr:`qpos` and :attr:`qvel` (the
+        reference of ``pl_core_step``'s): robots' poses and rates (yaw wrapped to
+        [-pi, pi)), the ball's position and velocity."""
         k, n = self.n_fields, self.n_robots
-        robots = np.empty((k, n, 6))
+        robots = self._true_robots
         b, bv = self._ball_q, self._ball_v
         robots[..., :3] = self.qpos[:, :b].reshape(k, n, 3)
         robots[..., 3:] = self.qvel[:, :bv].reshape(k, n, 3)
         robots[..., 2] = np.mod(robots[..., 2] + math.pi, 2.0 * math.pi) - math.pi
-        ball = np.concatenate((self.qpos[:, b : b + 3], self.qvel[:, bv : bv + 3]), axis=1)
-        return BatchWorldArrays(
-            t=self.t.copy(),
-            ball=ball,
-            ball_visible=np.ones(k, dtype=bool),
-            robot_ids=self.robot_ids,
-            robot_team=self.robot_team,
-            robots=robots,
-            robot_visible=np.ones((k, n), dtype=bool),
-        )
+        self._true_ball[:, :3] = self.qpos[:, b : b + 3]
+        self._true_ball[:, 3:] = self.qvel[:, bv : bv + 3]
+        self._truth_fresh = True
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings of every field since their last reset, summed."""
@@ -522,13 +579,41 @@ class Core:
         st.n_kicks, st.kicked = self._n_kicks.ctypes.data, self.kicked.ctypes.data
         st.qpos, st.qvel = self.qpos.ctypes.data, self.qvel.ctypes.data
         st.out = self._fast_out.ctypes.data
+        st.n_robots, st.ball_v = self.n_robots, self._ball_v
+        st.true_robots, st.true_ball = self._true_robots.ctypes.data, self._true_ball.ctypes.data
+        self._track_cap = 0  # the vision rings' size the tracker's frame blocks are for
+        fns = self.tracker.native_functions()
+        if fns is not None:  # the tracker's update and world query inside the C call
+            st.track, st.world, st.tracker = fns
+            w = self.tracker.query_block(self._world_query)
+            self._world_block = w
+            st.world_query = w.ctypes.data
+            self._bind_track()
         self._c_core_step = functools.partial(self._lib.pl_core_step, ctypes.addressof(st))
         self._transmit = functools.partial(q.radio.transmit_all, self.t, n_teams, self._t_arr)
         self._fast = self._step_fast
 
+    def _bind_track(self) -> None:
+        """The tracker's ``tb_frame`` block of every round buffer of the vision's poll (after
+        the rings were built or grew), for ``pl_core_step``."""
+        vision, tracker = self.vision, self.tracker
+        cap = vision.capacity
+        frames = [
+            (f.t_capture, None, f.present, f.ball_xy, f.ball_seen, f.robot_xy, f.robot_yaw,
+             f.robot_seen)
+            for f in vision.round_views(cap)
+        ]  # fmt: skip
+        blocks = [tracker.frame_block(f) for f in frames]
+        pointers = np.array([b.ctypes.data for b in blocks], dtype=np.uintp)
+        self._track_keep = (frames, blocks, pointers)
+        st = self._core_state
+        st.track_frames, st.n_track_frames = pointers.ctypes.data, cap
+        self._track_cap = cap
+
     def _step_fast(self, rows: np.ndarray) -> None:
-        """:meth:`_step_frame` of every field: the radio's and the vision's draws, one C
-        call, the kicks (when there were any) and the tracker's update."""
+        """:meth:`_step_frame` of every field: the radio's and the vision's draws, then one C
+        call (the frame, the truth and, on the C tracker, its update and world query); the
+        kicks when there were any."""
         if rows.dtype != np.int32 or not rows.flags.c_contiguous:
             rows = np.ascontiguousarray(rows, dtype=np.int32)
         q = self.radio_queue
@@ -538,10 +623,14 @@ class Core:
         st = self._core_state
         st.rows = data_address(rows)
         st.send_no = q._sends
+        if self._track_cap and self._track_cap != self.vision.capacity:
+            self._bind_track()
         rc = self._c_core_step()
         while rc > 0:  # a ring is full (nothing done): grow it and run the frame again
             if rc & 4:
                 self.vision.grow()
+                if self._track_cap:
+                    self._bind_track()
             for team in (0, 1):
                 if rc >> team & 1:
                     q._grow(team)
@@ -553,17 +642,13 @@ class Core:
             self.kicks = []
             if n_kicks:
                 self._record_kicks(None, self._all, self._n_kicks, self._t0)
-        tracker = self.tracker
-        for frame in self.vision.round_views(rounds) if rounds else ():
-            tracker.update(
-                frame.t_capture,
-                frame.present,
-                frame.ball_xy,
-                frame.ball_seen,
-                frame.robot_xy,
-                frame.robot_yaw,
-                frame.robot_seen,
-            )
+        self._truth_fresh = True
+        if self._track_cap:
+            self._world_fresh = True
+        else:
+            self._world_fresh = False
+            if rounds:
+                self._track(self.vision.round_views(rounds))
 
 
 def field_generators(

@@ -246,15 +246,36 @@ class NativeTracker:
         Raises:
             ValueError: an array of another dtype, shape or layout.
         """
-        self._check_bound((*frame, *query), 0, True)
-        t, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen = frame
-        t_now, ball, ball_visible, robots, robot_visible = query
+        return self.bound_update(frame), self.bound_world(query)
+
+    def bound_update(self, frame: tuple) -> Callable[[], None]:
+        """The first call of :meth:`bound_calls` (``frame`` C-contiguous as there).
+
+        Raises:
+            ValueError: an array of another dtype, shape or layout.
+        """
+        self._check_bound(frame, 0, True)
         if self._backend != "c":
+            t, camera, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen = frame
 
             def update() -> None:
                 self.update(
                     t, present, ball_xy, ball_seen, robot_xy, robot_yaw, robot_seen, None, camera
                 )
+
+            return update
+        return self._bound(self._lib.tb_update, self.frame_block(frame), frame)
+
+    def bound_world(self, query: tuple) -> Callable[[], None]:
+        """The second call of :meth:`bound_calls`: the world of every field at the time
+        ``query[0]`` holds at call time into the outputs ``query[1:]``.
+
+        Raises:
+            ValueError: an array of another dtype, shape or layout.
+        """
+        block = self.query_block(query)
+        if self._backend != "c":
+            t_now, ball, ball_visible, robots, robot_visible = query
 
             def world() -> None:
                 w = self.world_arrays(t_now)
@@ -263,12 +284,10 @@ class NativeTracker:
                 robots[:] = w.robots
                 robot_visible[:] = w.robot_visible
 
-            return update, world
-        blocks = (self.frame_block(frame), self.query_block(query))
-        st = ctypes.addressof(self._struct)
-        calls = []
-        for fn, block in zip((self._lib.tb_update, self._lib.tb_world), blocks, strict=True):
-            call = functools.partial(fn, st, block.ctypes.data)
-            call.keep = (self._struct, block, frame, query)  # type: ignore[attr-defined]
-            calls.append(call)
-        return calls[0], calls[1]
+            return world
+        return self._bound(self._lib.tb_world, block, query)
+
+    def _bound(self, fn: Callable, block: np.ndarray, arrays: tuple) -> Callable[[], None]:
+        call = functools.partial(fn, ctypes.addressof(self._struct), block.ctypes.data)
+        call.keep = (self._struct, block, arrays)  # type: ignore[attr-defined]
+        return call

@@ -59,10 +59,13 @@ def _run(backend: str, cfg: SimConfig, k: int, frames: int) -> tuple[Core, list]
         core.step(actions_to_command_rows(acts, core.robot_ids, ActionConfig()))
         if frame == 50 and k > 1:  # a subset resets mid-run
             core.reset([k - 1, 0], *_layout(rng, 2, core.n_robots), rngs=rngs(2, frame))
-        w = core.world_state()
+        w, truth, view = core.world_state(), core.true_state(), core.world_view()
+        for name in ("robots", "ball", "robot_visible", "ball_visible"):  # the same, no copy
+            assert getattr(view, name).tobytes() == getattr(w, name).tobytes()
         log.append(
             (core.qpos.copy(), core.qvel.copy(), w.robots, w.ball, core.touches.copy(),
-             core.touch_order, core.last_touch.copy(), list(core.kicks), core.t.copy())
+             core.touch_order, core.last_touch.copy(), list(core.kicks), core.t.copy(),
+             w.robot_visible, w.ball_visible, truth.robots, truth.ball)
         )  # fmt: skip
     return core, log
 
@@ -304,6 +307,29 @@ def test_a_kick_is_a_touch_and_the_kicked_ball_touches_the_next_robot(backend: s
     assert core.last_touch[0] in (-1, 1)
     assert frames[10] == frames[0]  # its frame's only touch
     assert min(frames[11]) > frames[0][0]  # the kicked ball reached robot 1 later
+
+
+@pytest.mark.parametrize("backend", ["python", pytest.param("c", marks=needs_c)])
+def test_states_are_the_frames_own(backend: str) -> None:
+    """true_state and world_state hand out arrays of their own; world_view is the core's
+    buffer, refreshed by every step and reset."""
+    core = Core(SimConfig(**QUIET), 2, backend=backend)
+    core.reset([0, 1], *_layout(np.random.default_rng(0), 2, 1))
+    rows = np.zeros((2, 1, 8), np.int32)
+    rows[..., 0], rows[..., 1] = 1, 400
+    core.step(rows)
+    truth, world, view = core.true_state(), core.world_state(), core.world_view()
+    kept = truth.robots.copy(), world.robots.copy()
+    assert core.world_view() is view and view.t is core.t
+    core.step(rows)
+    assert truth.robots.tobytes() == kept[0].tobytes()  # not overwritten
+    assert world.robots.tobytes() == kept[1].tobytes()
+    assert core.world_view() is view
+    assert view.robots.tobytes() == core.world_state().robots.tobytes() != kept[1].tobytes()
+    assert core.true_state().robots.tobytes() != kept[0].tobytes()
+    core.reset([1], *_layout(np.random.default_rng(1), 1, 1))
+    assert core.world_view().robots.tobytes() == core.world_state().robots.tobytes()
+    assert core.true_state().robots[1, 0, 0] == core.qpos[1, 0]
 
 
 def test_reset_of_a_subset_leaves_the_other_fields_alone() -> None:
