@@ -38,6 +38,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -353,15 +354,87 @@ def _rows_native(
     if found < 0:  # an id out of range or a non-finite entry: the reference raises
         return None
     if found:  # speeds or directions within _TIE_BAND of a tie: NumPy's own rounding
-        out = rows.reshape(n, CMD_FIELDS)
-        index = np.flatnonzero(out[:, 0] == _ACT_TIE)
-        flat = a.reshape(n, ACTION_SIZE)[index]
-        q = _quantize(flat[:, 0] * s, flat[:, 1] * s, flat[:, 2] * w)
-        out[index, 0] = 1
-        out[index, 1] = q.speed
-        out[index, 2] = q.direction
-        out[index, 4] = q.rotate_cw
-        out[index, 5] = q.angular_speed
+        _requantize(a, rows, s, w)
+    return rows
+
+
+def _requantize(a: np.ndarray, rows: np.ndarray, s: float, w: float) -> None:
+    """The agents the C kernel left to NumPy (speeds or directions within ``_TIE_BAND`` of
+    a rounding tie: ``valid`` = ``_ACT_TIE``), quantised by NumPy in ``rows``."""
+    n = rows.shape[0] * rows.shape[1]
+    out = rows.reshape(n, CMD_FIELDS)
+    index = np.flatnonzero(out[:, 0] == _ACT_TIE)
+    flat = a.reshape(n, ACTION_SIZE)[index]
+    q = _quantize(flat[:, 0] * s, flat[:, 1] * s, flat[:, 2] * w)
+    out[index, 0] = 1
+    out[index, 1] = q.speed
+    out[index, 2] = q.direction
+    out[index, 4] = q.rotate_cw
+    out[index, 5] = q.angular_speed
+
+
+def bind_command_rows(
+    actions: np.ndarray,
+    robot_ids: np.ndarray,
+    config: ActionConfig,
+    out: np.ndarray,
+    backend: str = "auto",
+) -> Callable[[], bool]:
+    """:func:`actions_to_command_rows` on arrays fixed once, for a caller that refills
+    ``actions`` every frame: a call without arguments that writes the rows of what
+    ``actions`` holds at call time into ``out`` and returns True, or returns False where
+    :func:`actions_to_command_rows` must answer instead (the NumPy backend, a non-finite
+    entry, a scaled velocity that overflows: it raises then). The C backend packs the
+    addresses here, once.
+
+    Args:
+        actions: (K, m, 6) float64, C-contiguous (kept alive, changed in place only).
+        robot_ids: (m,) wire ids, checked here.
+        config: the action scales.
+        out: (K, m, 8) int32, C-contiguous.
+        backend: ``"auto"``, ``"c"`` or ``"numpy"``.
+
+    Raises:
+        ValueError: arrays of other kinds or shapes, or a bad robot id.
+    """
+    k, m = actions.shape[:2] if actions.ndim == 3 else (0, 0)
+    if not (
+        actions.dtype == _F64
+        and actions.shape == (k, m, ACTION_SIZE)
+        and actions.flags.c_contiguous
+        and out.dtype == np.int32
+        and out.shape == (k, m, CMD_FIELDS)
+        and out.flags.c_contiguous
+    ):
+        raise ValueError(
+            f"actions must be C-contiguous float64 (K, m, {ACTION_SIZE}) and out int32 "
+            f"(K, m, {CMD_FIELDS})"
+        )
+    _rows_numpy(np.zeros_like(actions), robot_ids, config)  # the ids' and scales' checks
+    ids = np.asarray(robot_ids).astype(np.int64)
+    kernel = _rows_kernel(backend)
+    s, w = config.max_speed_m_s, config.max_angular_speed_rad_s
+    if kernel is None or type(s) not in _SCALES or type(w) not in _SCALES:
+        return lambda: False
+    call = functools.partial(
+        kernel,
+        s,
+        w,
+        _KICK_FORCED if config.forced_kick else 0,
+        k * m,
+        m,
+        data_address(actions),
+        data_address(ids),
+        data_address(out),
+    )
+
+    def rows() -> bool:
+        found = call()
+        if found > 0:
+            _requantize(actions, out, s, w)
+        return found >= 0
+
+    rows.keep = (actions, ids, out)  # type: ignore[attr-defined]
     return rows
 
 

@@ -49,6 +49,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -290,6 +291,7 @@ def _fixed_batch(
 _C_CONSTANTS = (len(ROBOT_COLUMNS), len(BALL_COLUMNS), _N_FIXED, OTHER_SIZE, ACTION_SIZE)
 _BOOL = np.dtype(np.bool_)
 _I64 = np.dtype(np.int64)
+_F64 = np.dtype(np.float64)
 _ROBOT_COLUMNS = len(ROBOT_COLUMNS)
 _BALL_COLUMNS = len(BALL_COLUMNS)
 
@@ -415,6 +417,97 @@ def build_observations_batch(
     )
 
 
+def _plan(agents: np.ndarray, team: np.ndarray, n: int, spec: ObservationSpec) -> _NativePlan:
+    """The (cached) plan of these agents, team column and spec over ``n`` robot rows.
+
+    Raises:
+        IndexError: an agent row out of range.
+        ValueError: a team column of another length than the robot rows.
+    """
+    if type(agents) is not np.ndarray or agents.dtype != _I64:
+        agents = np.asarray(agents, dtype=np.int64)
+    rows = tuple(agents.tolist())
+    codes = tuple(team.tolist())
+    key = (codes, rows, id(spec), n)
+    plan = _PLANS.get(key)
+    if plan is None:
+        for row in rows:
+            if not -n <= row < n:
+                raise IndexError(f"agent row {row} out of range for {n} robots")
+        if len(codes) != n:
+            raise ValueError(f"{len(codes)} team codes for {n} robot rows")
+        index = _batch_index(codes, rows, spec.n_team, spec.n_opp)
+        plan = _native_plan(index, spec, n, key)
+    return plan
+
+
+def bind_observations_batch(
+    world: BatchWorldArrays,
+    agents: np.ndarray,
+    spec: ObservationSpec,
+    out: np.ndarray,
+    targets: np.ndarray | None = None,
+    priors: np.ndarray | None = None,
+    backend: str = "auto",
+) -> Callable[[], None]:
+    """:func:`build_observations_batch` on arrays fixed once, for a caller that refills the
+    same arrays every frame (a core's :meth:`~envs.core.Core.world_view`): a call without
+    arguments that writes the observations of what ``world``'s arrays, ``targets`` and
+    ``priors`` hold at call time into ``out``. The C backend packs their addresses here,
+    once, and the call is the kernel's alone; the NumPy reference builds and copies.
+
+    Args:
+        world, agents, spec, targets, priors, backend: as for
+            :func:`build_observations_batch`; the arrays C-contiguous, float64 (the
+            visibility bool), of the documented shapes (targets (K, k, 2), priors
+            (K, k, 6)). The caller keeps them alive and changes them in place only.
+        out: (K, k, spec.size) float32, C-contiguous.
+
+    Raises:
+        ValueError: as :func:`build_observations_batch`, or an array of another dtype,
+            shape or layout.
+        IndexError: an agent row out of range.
+    """
+    ref = build_observations_batch(world, agents, spec, targets, priors, backend)
+    if not (out.dtype == np.float32 and out.shape == ref.shape and out.flags.c_contiguous):
+        raise ValueError(f"out must be C-contiguous float32 of shape {ref.shape}")
+    arrays = (world.robots, world.robot_visible, world.ball, world.ball_visible)
+    kinds = (_F64, _BOOL, _F64, _BOOL)
+    n_fields, k = ref.shape[:2]
+    extra = ((targets, (n_fields, k, 2)), (priors, (n_fields, k, ACTION_SIZE)))
+    for i, a in enumerate((*arrays, *(a for a, _ in extra))):
+        shape = None if i < 4 else extra[i - 4][1]
+        if a is None:
+            continue
+        if not (
+            isinstance(a, np.ndarray)
+            and a.dtype == (kinds[i] if i < 4 else _F64)
+            and a.flags.c_contiguous
+            and (shape is None or a.shape == shape)
+        ):
+            raise ValueError(f"bound array {i} must be C-contiguous of its documented kind")
+    kernel = _kernel(backend)
+    if kernel is None:
+
+        def build() -> None:
+            out[...] = build_observations_batch(world, agents, spec, targets, priors, "numpy")
+
+        return build
+    plan = _plan(agents, world.robot_team, world.robots.shape[1], spec)
+    address = data_address
+    call = functools.partial(
+        kernel,
+        plan.address,
+        n_fields,
+        *map(address, arrays),
+        None if targets is None else address(targets),
+        None if priors is None else address(priors),
+        address(out),
+    )
+    call.keep = (plan, arrays, targets, priors, out)  # type: ignore[attr-defined]
+    return call
+
+
 def _build(
     robots: np.ndarray,
     robot_visible: np.ndarray,
@@ -430,21 +523,8 @@ def _build(
     """:func:`build_observations_batch` on the world's arrays: checks, then the C kernel or
     the NumPy reference."""
     kernel = _kernel(backend)
-    if type(agents) is not np.ndarray or agents.dtype != _I64:
-        agents = np.asarray(agents, dtype=np.int64)
     n_fields, n = robots.shape[:2]
-    rows = tuple(agents.tolist())
-    codes = tuple(team.tolist())
-    key = (codes, rows, id(spec), n)
-    plan = _PLANS.get(key)
-    if plan is None:
-        for row in rows:
-            if not -n <= row < n:
-                raise IndexError(f"agent row {row} out of range for {n} robots")
-        if len(codes) != n:
-            raise ValueError(f"{len(codes)} team codes for {n} robot rows")
-        index = _batch_index(codes, rows, spec.n_team, spec.n_opp)
-        plan = _native_plan(index, spec, n, key)
+    plan = _plan(agents, team, n, spec)
     k = plan.k
     if spec.prior:
         if priors is None:

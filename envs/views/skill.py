@@ -38,7 +38,7 @@ import dataclasses
 import functools
 import inspect
 import operator
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -57,10 +57,11 @@ from host.action import (
     ACTION_SIZE,
     ActionConfig,
     actions_to_command_rows,
+    bind_command_rows,
     command_rows_to_actions,
     command_to_row,
 )
-from host.observation import ObservationSpec, build_observations_batch
+from host.observation import ObservationSpec, bind_observations_batch
 
 __all__ = [
     "CirclePassEnv",
@@ -183,6 +184,23 @@ class SkillVectorEnv(VectorEnv):
         self._term_keys = [(f"reward_{n}", n) for n in task_type.term_names]
         self._world = None
         self._started = False
+        self._bind()
+
+    def _bind(self) -> None:
+        """The per-frame calls on arrays fixed once: the agent's actions (K, 1, 6) to its
+        command rows, and the core's world (:meth:`~envs.core.Core.world_view`) to the
+        observations (K, 1, size)."""
+        k = self.num_envs
+        self._acts = np.zeros((k, 1, ACTION_SIZE))
+        self._agent_rows = np.zeros((k, 1, 8), dtype=np.int32)
+        self._rows_call = bind_command_rows(
+            self._acts, self._agent_ids, self.action_config, self._agent_rows
+        )
+        self._obs = np.zeros((k, 1, self.obs_spec.size), dtype=np.float32)
+        priors = self._prior_actions if self.priors is not None else None
+        self._obs_call = bind_observations_batch(
+            self.core.world_view(), self._agents, self.obs_spec, self._obs, self._targets, priors
+        )
 
     # ------------------------------------------------------------------ episodes
 
@@ -212,54 +230,70 @@ class SkillVectorEnv(VectorEnv):
 
     def _begin(self) -> None:
         self._reset_fields(self._all)
-        self._world = self.core.world_state()
+        self._world = self.core.world_view()
         self._started = True
 
     # ------------------------------------------------------------------ stepping
 
     def _observe(self, fields: np.ndarray | None = None) -> np.ndarray:
-        """Every field's observation (K, n); the priors are evaluated on ``fields`` only
+        """Every field's observation (K, n) of the core's world (the last
+        :meth:`~envs.core.Core.world_view`); the priors are evaluated on ``fields`` only
         (all when None), the others keep the prior actions of their last evaluation."""
-        world = self._world
-        priors = None
         if self.priors is not None:
+            world = self._world
             chosen = self._all if fields is None else fields
             rows = np.array(
                 [[command_to_row(self.priors[i](world.field(i), 0))] for i in chosen.tolist()],
                 dtype=np.int32,
             )
             self._prior_actions[chosen] = command_rows_to_actions(rows, self.action_config)
-            priors = self._prior_actions
-        obs = build_observations_batch(world, self._agents, self.obs_spec, self._targets, priors)
-        return obs[:, 0]
+        self._obs_call()
+        return self._obs[:, 0].copy()
 
     def _kicked(self) -> np.ndarray:
         """(K,) whether the controlled robot (row 0) kicked in the last frame."""
         out = np.zeros(self.num_envs, dtype=bool)
-        if np.count_nonzero(self.core.kicked):
+        if self.core.kicks:
             for kick in self.core.kicks:
                 if kick[1] == 0:
                     out[kick[0]] = True
         return out
 
-    def _advance(self, acts: np.ndarray):
-        """One frame of every field for checked (K, 6) float64 actions, no autoreset:
-        ``(obs, reward, terminated, truncated, terms, metrics)``."""
-        a = acts[:, None, :]
+    def _check(self, acts: np.ndarray) -> None:
+        """Raise where a field's (K, 6) actions are not finite (naming the field)."""
+        if not np.isfinite(acts).all():
+            bad = int(np.flatnonzero(~np.isfinite(acts).all(axis=1))[0])
+            raise ValueError(f"action of field {bad} ({AGENT}) is not finite: {acts[bad]}")
+
+    def _command_rows(self, check: Callable[[], None]) -> np.ndarray:
+        """The agent's command rows (K, 1, 8) of the actions in ``self._acts``; ``check``
+        raises the caller's error for actions that are not finite."""
         if self.priors is not None:
-            a = self._prior_actions + self._scale * a
-        rows = actions_to_command_rows(a, self._agent_ids, self.action_config)
+            check()
+            a = self._prior_actions + self._scale * self._acts
+            return actions_to_command_rows(a, self._agent_ids, self.action_config)
+        if self._rows_call():
+            return self._agent_rows
+        check()  # not finite: the caller's message; else the reference answers (or raises)
+        return actions_to_command_rows(self._acts, self._agent_ids, self.action_config)
+
+    def _advance(self, check: Callable[[], None]):
+        """One frame of every field for the actions in ``self._acts`` (``check`` raises
+        the caller's error for actions that are not finite), no autoreset:
+        ``(obs, reward, terminated, truncated, terms, metrics)``."""
+        rows = self._command_rows(check)
         driven = self.task.drive(self._world)
         if driven is not None:
             rows = np.concatenate((rows, driven), axis=1)
-        self.core.step(rows)
+        core = self.core
+        core.step(rows)
         self._frames = self._frames + self._one  # a new array: the last is in infos
         terms, terminated, metrics = self.task.evaluate(
-            self.core.true_state(), self._kicked(), self._frames
+            core.true_state(), self._kicked(), self._frames
         )
         truncated = ~terminated & (self._frames >= self._max)
         reward = functools.reduce(operator.add, terms.values())  # sum() less its 0 +
-        self._world = self.core.world_state()
+        self._world = core.world_view()
         return self._observe(), reward, terminated, truncated, terms, metrics
 
     def step(self, actions: Any):
@@ -269,10 +303,10 @@ class SkillVectorEnv(VectorEnv):
         k = self.num_envs
         if acts.shape != (k, ACTION_SIZE):
             raise ValueError(f"expected actions of shape ({k}, {ACTION_SIZE}), got {acts.shape}")
-        if not np.isfinite(acts).all():
-            bad = int(np.flatnonzero(~np.isfinite(acts).all(axis=1))[0])
-            raise ValueError(f"action of field {bad} ({AGENT}) is not finite: {acts[bad]}")
-        obs, reward, terminated, truncated, terms, metrics = self._advance(acts)
+        self._acts[:, 0] = acts
+        obs, reward, terminated, truncated, terms, metrics = self._advance(
+            functools.partial(self._check, acts)
+        )
         infos: dict[str, Any] = {key: terms[n] for key, n in self._term_keys}
         infos.update(metrics)
         done = terminated | truncated
@@ -284,7 +318,7 @@ class SkillVectorEnv(VectorEnv):
             infos["final_obs"] = final_obs
             infos["_final_obs"] = done
             self._reset_fields(ended)
-            self._world = self.core.world_state()
+            self._world = self.core.world_view()
             obs[ended] = self._observe(ended)[ended]
         return obs, np.asarray(reward, dtype=np.float64), terminated, truncated, infos
 
@@ -350,23 +384,30 @@ class SkillEnv(gym.Env):
         self._started = True
         return vec._observe()[0], {}
 
-    def _check_action(self, action: Any) -> np.ndarray:
+    def _check_action(self, action: Any) -> None:
+        """Raise where ``action`` is not 6 finite numbers."""
         a = np.asarray(action)
         if a.dtype.kind not in "fiub":
             raise ValueError(f"action of {AGENT} must be numbers, got {action!r}")
         if a.shape != (ACTION_SIZE,):
             raise ValueError(f"action of {AGENT} must have shape ({ACTION_SIZE},), got {a.shape}")
-        acts = a.astype(np.float64)[None, :]
+        acts = a.astype(np.float64)
         if not np.isfinite(acts).all():
-            raise ValueError(f"action of {AGENT} is not finite: {acts[0].tolist()}")
-        return acts
+            raise ValueError(f"action of {AGENT} is not finite: {acts.tolist()}")
 
     def step(self, action: Any):
         if self._done:
             if not self._started:
                 raise RuntimeError("call reset() before step()")
             raise RuntimeError("the episode has ended: call reset() before step()")
-        obs, reward, te, tr, terms, metrics = self._vec._advance(self._check_action(action))
+        vec = self._vec
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiub" or a.shape != (ACTION_SIZE,):
+            self._check_action(action)
+        vec._acts[0, 0] = a
+        obs, reward, te, tr, terms, metrics = vec._advance(
+            functools.partial(self._check_action, action)
+        )
         info: dict[str, Any] = {key: float(terms[n][0]) for key, n in self._term_keys}
         for m, optional in self._metrics:
             v = metrics[m][0].item()
