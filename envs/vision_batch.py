@@ -499,15 +499,9 @@ class BatchVision:
         fields: np.ndarray | None,
     ) -> None:
         """:meth:`observe` in C: the draws into the fixed buffers, then one call."""
-        if fields is None:
-            m = self.n_fields
-            f_adr = None
-        else:
-            f = self._select(fields)
-            m = f.shape[0]
-            if m == 0:
-                return
-            f_adr = f.ctypes.data
+        m, f_adr, f = self._c_selection(fields)
+        if m == 0:
+            return
         t = np.asarray(t, dtype=np.float64)
         if t.ndim == 0:
             self._t_fill[:m] = t
@@ -570,7 +564,10 @@ class BatchVision:
     def round_views(self, rounds: int) -> list[VisionFrames]:
         """The first ``rounds`` rounds of the C backend's poll output over every field
         (views, valid until the next poll)."""
-        m = self.n_fields
+        return self._views(self.n_fields, rounds)
+
+    def _views(self, m: int, rounds: int) -> list[VisionFrames]:
+        """The first ``rounds`` round buffers' first ``m`` rows (cached views)."""
         frames = self._frames.get(m)
         if frames is None:
             frames = self._frames[m] = self._round_views(m)
@@ -587,15 +584,9 @@ class BatchVision:
 
     def _poll_c(self, t_now: np.ndarray | float, fields: np.ndarray | None) -> list[VisionFrames]:
         """:meth:`poll` in C: one call writes the rounds into the output buffers."""
-        if fields is None:
-            m = self.n_fields
-            f_adr = None
-        else:
-            f = self._select(fields)
-            m = f.shape[0]
-            if m == 0:
-                return []
-            f_adr = f.ctypes.data
+        m, f_adr, f = self._c_selection(fields)
+        if m == 0:
+            return []
         if isinstance(t_now, (float, int)):
             self._t_now[0] = t_now
             t_adr, stride = self._t_now_adr, 0
@@ -617,10 +608,7 @@ class BatchVision:
             if rounds == _INT32_MIN:
                 raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
             raise RuntimeError(f"{-rounds} rounds exceed the {self._cap} round buffers")
-        frames = self._frames.get(m)
-        if frames is None:
-            frames = self._frames[m] = self._round_views(m)
-        return frames[:rounds]
+        return self._views(m, rounds)
 
     def _init_native(self) -> None:
         """The C state struct and the fixed buffers of the draws and the time inputs."""
@@ -697,6 +685,14 @@ class BatchVision:
         return out
 
     # ------------------------------------------------------------------ internals
+
+    def _c_selection(self, fields: np.ndarray | None) -> tuple[int, int | None, np.ndarray | None]:
+        """The C calls' selection: ``(m, address of the int64 indices or None for all, the
+        index array or None)``."""
+        if fields is None:
+            return self.n_fields, None, None
+        f = self._select(fields)
+        return f.shape[0], f.ctypes.data, f
 
     def _select(self, fields: np.ndarray | None) -> np.ndarray:
         """The field index array for ``fields`` (None: all)."""

@@ -56,11 +56,18 @@ class TaskConfig:
 
     limits: ClassVar[dict[str, Limit]]
     max_episode_seconds: float
+    weights: Any
 
     def _check_starts(self) -> None:
         """Check every start keyword (in ``__post_init__``), keeping its normal form."""
         for name, limit in self.limits.items():
             object.__setattr__(self, name, check_start(name, getattr(self, name), limit))
+
+    def _check_horizon_and_weights(self) -> None:
+        """Check ``max_episode_seconds`` (keeping it as a float) and every reward weight
+        (in ``__post_init__``, after the task's own figures)."""
+        object.__setattr__(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
+        check_weights(self.weights)
 
     @property
     def starts(self) -> dict[str, Range]:

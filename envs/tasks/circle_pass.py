@@ -13,18 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import (
-    Limit,
-    Range,
-    TaskConfig,
-    check_horizon,
-    check_number,
-    check_weights,
-    const,
-    sample_range,
-    unit,
-    wrap,
-)
+from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
 from firmware_model.config import FRAME_RATE_HZ
 from firmware_model.packet import ANGULAR_SPEED_MAX_DEG_S
 
@@ -88,8 +77,7 @@ class CirclePassConfig(TaskConfig):
         put(self, "receive_radius_m", radius)
         put(self, "ball_inset_m",
             check_number("ball_inset_m", self.ball_inset_m, 0.0, 0.5, "in [0, 0.5] m"))  # fmt: skip
-        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
-        check_weights(self.weights)
+        self._check_horizon_and_weights()
         d = self.receiver_distance_m
         if (min(d) if isinstance(d, tuple) else d) <= radius:
             raise ValueError(

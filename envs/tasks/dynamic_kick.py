@@ -13,18 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import (
-    Limit,
-    Range,
-    TaskConfig,
-    check_horizon,
-    check_number,
-    check_weights,
-    const,
-    sample_range,
-    unit,
-    wrap,
-)
+from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
 from firmware_model.config import FRAME_RATE_HZ
 
 __all__ = ["DynamicKickConfig", "DynamicKickTask", "DynamicKickWeights", "default_config"]
@@ -99,8 +88,7 @@ class DynamicKickConfig(TaskConfig):
         put(self, "success_angle_rad", angle)
         speed = check_number("min_kick_speed", self.min_kick_speed, 0.0, 10.0, "in [0, 10] m/s")
         put(self, "min_kick_speed", speed)
-        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
-        check_weights(self.weights)
+        self._check_horizon_and_weights()
 
 
 def default_config(**overrides: Any) -> DynamicKickConfig:
