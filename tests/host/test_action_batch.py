@@ -20,6 +20,7 @@ from host.action import (
     ActionConfig,
     actions_to_command_rows,
     actions_to_commands,
+    bind_command_rows,
     command_rows_backend,
     command_rows_to_actions,
     command_rows_to_commands,
@@ -392,3 +393,32 @@ def test_scales_of_other_types_agree():
         np.testing.assert_array_equal(got, reference_rows(actions, ids, config))
         np.testing.assert_array_equal(got, actions_to_command_rows(actions, ids, config, "numpy"))
         assert (action._rows_native(kernel, actions, ids, config) is not None) == c_path
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_bound_rows_equal_the_function_and_leave_bad_inputs_to_it(backend):
+    """bind_command_rows: the rows of what the fixed array holds at call time (ties
+    included), or False where actions_to_command_rows must answer (and raise)."""
+    config = ActionConfig(max_speed_m_s=1.0, max_angular_speed_rad_s=1.0)
+    base = adversarial_actions()
+    n = len(base) - len(base) % 4
+    acts = np.zeros((4, n // 4, ACTION_SIZE))
+    out = np.zeros((4, n // 4, 8), dtype=np.int32)
+    ids = np.arange(n // 4) % 16
+    call = bind_command_rows(acts, ids, config, out, backend)
+    rng = np.random.default_rng(5)
+    for a in (base[:n], base[rng.permutation(n)]):
+        acts[...] = a.reshape(acts.shape)
+        want = actions_to_command_rows(acts, ids, config, "numpy")
+        if call():
+            np.testing.assert_array_equal(out, want)
+        else:
+            assert backend == "numpy"
+    acts[1, 2, 3] = np.nan
+    assert not call()
+    with pytest.raises(ValueError, match="field 1 agent 2"):
+        actions_to_command_rows(acts, ids, config, backend)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        bind_command_rows(acts[:, ::2], ids[::2], config, out[:, ::2], backend)
+    with pytest.raises(ValueError, match="robot_id"):
+        bind_command_rows(acts, ids + 16, config, out, backend)

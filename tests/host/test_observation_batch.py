@@ -16,6 +16,7 @@ from host.observation import (
     BACKENDS,
     ObservationSpec,
     batch_backend,
+    bind_observations_batch,
     build_observations,
     build_observations_batch,
 )
@@ -356,3 +357,29 @@ def test_auto_falls_back_to_numpy_with_one_warning(monkeypatch):
 def test_auto_uses_c_when_it_builds():
     assert batch_backend() == "c"
     assert _native.library_path().is_file()
+
+
+@pytest.mark.parametrize("prior", [False, True])
+def test_bound_observations_follow_the_arrays_in_place(prior, backend):
+    """bind_observations_batch: the observations of what the fixed arrays hold at call
+    time, bit for bit those of build_observations_batch."""
+    rng = np.random.default_rng(21)
+    spec = ObservationSpec(n_team=1, n_opp=2, prior=prior)
+    agents = np.array([0, 1])
+    world = random_batch(rng, 2, 2)
+    targets = rng.uniform(-4, 4, (K, 2, 2))
+    priors = rng.uniform(-1, 1, (K, 2, 6)) if prior else None
+    out = np.zeros((K, 2, spec.size), dtype=np.float32)
+    call = bind_observations_batch(world, agents, spec, out, targets, priors, backend)
+    for _ in range(3):
+        fresh = random_batch(rng, 2, 2)
+        for name in ("ball", "ball_visible", "robots", "robot_visible"):
+            getattr(world, name)[...] = getattr(fresh, name)
+        targets[...] = rng.uniform(-4, 4, targets.shape)
+        call()
+        want = build_observations_batch(world, agents, spec, targets, priors, backend="numpy")
+        np.testing.assert_array_equal(out.view(np.uint32), want.view(np.uint32))
+    with pytest.raises(ValueError, match="out must be"):
+        bind_observations_batch(world, agents, spec, out[:, :1], targets, priors, backend)
+    with pytest.raises(ValueError, match="bound array 4"):
+        bind_observations_batch(world, agents, spec, out, targets[:, ::-1], priors, backend)
