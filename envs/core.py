@@ -623,7 +623,7 @@ class Core:
         st = self._core_state
         st.rows = data_address(rows)
         st.send_no = q._sends
-        if self._track_cap and self._track_cap != self.vision.capacity:
+        if self._track_cap and self._track_cap != self.vision._cap:
             self._bind_track()
         rc = self._c_core_step()
         while rc > 0:  # a ring is full (nothing done): grow it and run the frame again

@@ -151,7 +151,7 @@ class CirclePassTask:
         self.hl, self.hw = half_length_m, half_width_m
         w = config.weights
         self._w = (const(w.success), const(-w.pass_error), const(-w.distance), const(w.time))
-        self._hl, self._hw_out = const(half_length_m), const(half_width_m + 0.05)
+        self._out = np.array([half_length_m, half_width_m + 0.05])
         self._radius, self._stop, self._mm = (
             const(config.receive_radius_m),
             const(0.05),
@@ -250,7 +250,8 @@ class CirclePassTask:
         success = np.hypot(ball[:, 0] - tx, ball[:, 1] - ty) < self._radius
         terms["success"] = ws * success
         done_kick = self._kick_frame >= 0
-        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw_out)
+        beyond = np.abs(ball[:, :2]) > self._out  # (K, 2): past a goal line, a touch line
+        out = beyond[:, 0] | beyond[:, 1]
         stopped = done_kick & (np.hypot(bvx, bvy) < self._stop)
         metrics = {
             "success": success,

@@ -161,7 +161,7 @@ class DynamicKickTask:
         self._travel = np.zeros(k)
         # constant terms and metrics, handed out every frame: read-only
         self._time, self._zeros, self._nan = (_frozen(np.full(k, v)) for v in (w.time, 0.0, np.nan))
-        self._hl, self._hw = const(half_length_m), const(half_width_m)
+        self._hlw = np.array([half_length_m, half_width_m])
         self._rate = const(FRAME_RATE_HZ)
         self._starts = config.starts
 
@@ -227,7 +227,8 @@ class DynamicKickTask:
             terms["success"] = ws * success
             err = np.where(kicked, err, np.nan)
             speed = np.where(kicked, speed, 0.0)
-        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw)
+        beyond = np.abs(ball[:, :2]) > self._hlw  # (K, 2): past a goal line, a touch line
+        out = beyond[:, 0] | beyond[:, 1]
         metrics = {
             "success": success,
             "kicked": kicked,

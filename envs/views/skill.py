@@ -408,9 +408,9 @@ class SkillEnv(gym.Env):
         obs, reward, te, tr, terms, metrics = vec._advance(
             functools.partial(self._check_action, action)
         )
-        info: dict[str, Any] = {key: float(terms[n][0]) for key, n in self._term_keys}
+        info: dict[str, Any] = {key: terms[n].item() for key, n in self._term_keys}
         for m, optional in self._metrics:
-            v = metrics[m][0].item()
+            v = metrics[m].item()
             info[m] = None if optional and v != v else v
         terminated, truncated = bool(te[0]), bool(tr[0])
         self._done = terminated or truncated
