@@ -167,8 +167,11 @@ class CirclePassTask:
         self._max_dist = np.zeros(k)
         self._kick_frame = np.full(k, -1, dtype=np.int64)
         self._pass_error = np.full(k, np.nan)
-        self._zeros = np.zeros(k)
-        self._zeros.flags.writeable = False  # handed out every frame
+        # handed out every frame: read-only
+        self._zeros, self._time = np.zeros(k), np.full(k, w.time)
+        self._no_kick = np.zeros(k, dtype=bool)
+        for a in (self._zeros, self._time, self._no_kick):
+            a.flags.writeable = False
         self._rows = np.zeros((k, 1, 8), dtype=np.int32)
         self._rows[..., 0] = 1
         self._rows[..., 3] = 8  # dribble
@@ -228,11 +231,13 @@ class CirclePassTask:
         before = self._kick_frame < 0  # not kicked before this frame
         moved, off = xy - self._prev_xy, xy - self._ball0
         step, dist = np.hypot(moved[:, 0], moved[:, 1]), np.hypot(off[:, 0], off[:, 1])
+        self._prev_xy = xy  # truth is new every frame
+        if np.count_nonzero(before) == before.shape[0] and not np.count_nonzero(kicked):
+            return self._before_kick(ball, step, dist, frames)
         self._moving = self._moving + np.where(before, step, zero)
         self._max_dist = np.where(
             before & ~kicked, np.maximum(self._max_dist, dist), self._max_dist
         )
-        self._prev_xy = xy  # truth is new every frame
         terms = {
             "success": self._zeros,
             "pass_error": self._zeros,
@@ -262,3 +267,28 @@ class CirclePassTask:
             "pass_error_rad": self._pass_error,
         }
         return terms, success | stopped | (out & done_kick), metrics
+
+    def _before_kick(self, ball: np.ndarray, step: np.ndarray, dist: np.ndarray,
+                     frames: np.ndarray):  # fmt: skip
+        """:meth:`evaluate` where no field has kicked, before or in this frame: the same
+        terms (in the same order) and metrics, bit for bit, in fewer operations."""
+        ws, _, wnd, _ = self._w
+        self._moving = self._moving + step
+        self._max_dist = np.maximum(self._max_dist, dist)
+        t = self.target
+        success = np.hypot(ball[:, 0] - t[:, 0], ball[:, 1] - t[:, 1]) < self._radius
+        terms = {
+            "success": ws * success,
+            "pass_error": self._zeros,
+            "distance": wnd * np.maximum(self._zero, dist - self._r),
+            "time": self._time,
+        }
+        metrics = {
+            "success": success,
+            "kicked": self._no_kick,
+            "time_s": frames / self._rate,
+            "moving_distance_mm": self._mm * self._moving,
+            "max_distance_mm": self._mm * self._max_dist,
+            "pass_error_rad": self._pass_error,
+        }
+        return terms, success.copy(), metrics
