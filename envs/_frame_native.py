@@ -280,6 +280,7 @@ class PipelineCore(ctypes.Structure):
         ("n_track_frames", _i32),
         ("pad_", _i32),
         ("world_query", _ptr),
+        ("frame", _ptr),
     ]
 
 

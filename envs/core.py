@@ -407,10 +407,10 @@ class Core:
                 )
             self._all_started = True
         if self._fast is not None:
-            self._fast(rows)
+            self._fast(rows)  # frame += 1 in the C call
         else:
             self._step_frame(None, rows)
-        self.frame += 1
+            self.frame += 1
 
     def _sel(self, arr: np.ndarray, fields: np.ndarray | None) -> np.ndarray:
         return arr if fields is None else arr[fields]
@@ -580,6 +580,7 @@ class Core:
         st.qpos, st.qvel = self.qpos.ctypes.data, self.qvel.ctypes.data
         st.out = self._fast_out.ctypes.data
         st.n_robots, st.ball_v = self.n_robots, self._ball_v
+        st.frame = self.frame.ctypes.data
         st.true_robots, st.true_ball = self._true_robots.ctypes.data, self._true_ball.ctypes.data
         self._track_cap = 0  # the vision rings' size the tracker's frame blocks are for
         fns = self.tracker.native_functions()

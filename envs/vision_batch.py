@@ -557,8 +557,8 @@ class BatchVision:
         if self._noisy:
             rng.standard_normal(out=self._noise)
         if self._p_ball > 0.0:
-            rng.random(out=self._u_ball)
-        if self._robot_miss:
+            rng.random(out=self._u if self._robot_miss else self._u_ball)
+        elif self._robot_miss:
             rng.random(out=self._u_robot)
 
     def round_views(self, rounds: int) -> list[VisionFrames]:
@@ -623,8 +623,11 @@ class BatchVision:
         st.p_ball, st.p_robot = float(self._p_ball), float(self._p_robot)
         st.time_eps = _TIME_EPS
         self._noise = np.zeros((k, n + 1, 3))
-        self._u_ball = np.zeros(k)
-        self._u_robot = np.zeros((k, max(n, 1)))
+        # the ball's and the robots' miss uniforms in one buffer: one draw fills both, the
+        # same numbers as two (the generator fills arrays in order)
+        self._u = np.zeros(k + k * max(n, 1))
+        self._u_ball = self._u[:k]
+        self._u_robot = self._u[k:].reshape(k, max(n, 1))
         self._t_fill = np.zeros(k)
         self._t_now = np.zeros(1)
         self._t_now_adr = self._t_now.ctypes.data

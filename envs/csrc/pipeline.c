@@ -374,6 +374,7 @@ int32_t pl_core_step(const pl_core *c) {
         for (int32_t j = 0; j < rounds; ++j) c->track(c->tracker, c->track_frames[j]);
         if (c->world) c->world(c->tracker, c->world_query);
     }
+    for (int32_t i = 0; i < k; ++i) c->frame[i] += 1;
     c->out[0] = kicks;
     c->out[1] = rounds;
     return 0;

@@ -194,6 +194,7 @@ typedef struct {
     int32_t n_track_frames;                 /* >= the vision's rounds */
     int32_t pad_;
     const void *world_query;
+    int64_t *frame;                         /* (K,) frames since reset: += 1 */
 } pl_core;
 
 size_t pl_core_size(void);
@@ -205,7 +206,7 @@ size_t pl_core_size(void);
  * mod(yaw + pi, 2 pi) - pi), t0 = t and t += frame_time, pl_vision_observe of every
  * field's ball and robots at the new t (the draws in the vision's buffers),
  * pl_vision_poll at t, then track(tracker, track_frames[j]) for every round j polled and
- * world(tracker, world_query).
+ * world(tracker, world_query); frame += 1.
  * Returns 0 (out[0] kicks, out[1] rounds polled); before doing anything, 4 when a vision
  * ring is full, else pl_radio_send's mask of full radio rings (grow and call again), or -3
  * when the tracker has fewer frame blocks than the vision has round buffers; -2 when a
