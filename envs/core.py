@@ -42,6 +42,15 @@ both backends deliver at the same step. ``mj_step1`` / ``mj_step2`` integrate wi
 model's integrator, except that MuJoCo runs RK4 models with Euler there (the ball model of
 :mod:`envs.ball` assumes Euler, the default).
 
+The one-call frame: on the C backend with a radio without bit errors, a whole frame of
+every field is one C call (``pl_core_step``, ``envs/csrc/pipeline.c``) after the radio's
+and the vision's random draws: radio send and stage, the frame loop, the ground truth of
+:meth:`Core.true_state`, the vision's capture and poll and, on the tracker's C backend, its
+update with every round polled and its world query at the fields' times (the host's
+``tb_update`` / ``tb_world`` through function pointers: host code stays free of envs). The
+per-frame Python is then a handful of attribute writes; :meth:`Core.true_state` and
+:meth:`Core.world_state` copy what the call wrote, :meth:`Core.world_view` hands it out.
+
 Randomness: the radio and vision noise of every field draw from the core's one generator
 (``rng``, reseeded by :meth:`Core.seed`); the domain randomisation of an episode draws from
 the field's generator passed to :meth:`Core.reset`. One seed and the same calls give the

@@ -75,7 +75,14 @@ The two backends agree bit for bit, on every platform: the ball's speed takes
 platform's ``hypot`` differs from it in the last bit at times), so the numbers are also
 those of the former scalar tracker. ``"auto"`` (the default) takes C when it compiles and
 falls back to NumPy with a :class:`RuntimeWarning`, as
-:class:`firmware_model.firmware.Firmware` does.
+:class:`firmware_model.firmware.Firmware` does. A C caller can run the update and the
+world query itself, with no Python per frame (:meth:`BatchTracker.native_functions`,
+:meth:`~BatchTracker.frame_block`, :meth:`~BatchTracker.query_block`: the simulator's
+one-call frame does).
+
+Modules: :mod:`host.tracker_config` (the config, the counters, :func:`py_hypot`),
+:mod:`host.tracker_numpy` (the NumPy reference), :mod:`host.tracker_native` (the C
+binding) and this one (:class:`BatchTracker`: checks, dispatch, state).
 """
 
 from __future__ import annotations
