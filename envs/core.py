@@ -42,6 +42,11 @@ both backends deliver at the same step. ``mj_step1`` / ``mj_step2`` integrate wi
 model's integrator, except that MuJoCo runs RK4 models with Euler there (the ball model of
 :mod:`envs.ball` assumes Euler, the default).
 
+The one-call frame (:mod:`envs.core_frame`): on the C backend with a radio without bit
+errors a whole frame of every field is one C call, the tracker's update and world query
+and the ground truth included; :meth:`Core.true_state` and :meth:`Core.world_state` copy
+what it wrote, :meth:`Core.world_view` hands it out.
+
 Randomness: the radio and vision noise of every field draw from the core's one generator
 (``rng``, reseeded by :meth:`Core.seed`); the domain randomisation of an episode draws from
 the field's generator passed to :meth:`Core.reset`. One seed and the same calls give the
@@ -51,13 +56,13 @@ same run.
 from __future__ import annotations
 
 import ctypes
-import functools
 import math
 from collections.abc import Sequence
 
 import numpy as np
 
 from envs import _frame_native
+from envs.core_frame import OneCallFrame
 from envs.physics import FieldPhysics, randomized_config, world_for
 from envs.radio_queue import RadioQueue
 from envs.scene import World
@@ -76,7 +81,7 @@ BACKENDS = ("auto", "c", "python")
 C when it builds (the reference with a warning otherwise)."""
 
 
-class Core:
+class Core(OneCallFrame):
     """``n_fields`` >= 1 fields of the same robots, stepped one 1/60 s frame at a time.
 
     Every frame runs, for every field, the loop of this module's docstring: the command
@@ -204,6 +209,7 @@ class Core:
         self.tracker = BatchTracker(
             cfg.tracker, k, self.robot_ids, self.robot_team, "auto" if lib else "numpy"
         )
+        self._init_states()
         self._init_fast()
 
     def _setup_robots(self, cfg: SimConfig, world: World) -> None:
@@ -216,6 +222,33 @@ class Core:
         self.frame_dt = self.dt * self.steps_per_frame
         self.nq, self.nv = world.model.nq, world.model.nv
         self._ball_q, self._ball_v = world.ball_qpos_adr, world.ball_qvel_adr
+
+    def _init_states(self) -> None:
+        """The arrays :meth:`true_state` and :meth:`world_view` read, refreshed once per
+        frame (by ``pl_core_step`` itself on the one-call frame), and the tracker's world
+        query bound to them."""
+        k, n = self.n_fields, self.n_robots
+        self._true_robots = np.zeros((k, n, 6))
+        self._true_ball = np.zeros((k, 6))
+        self._truth_fresh = False
+        ones = (np.ones(k, dtype=bool), np.ones((k, n), dtype=bool))
+        for a in ones:
+            a.flags.writeable = False
+        self._visible = ones
+        tr = self.tracker
+        self._world = BatchWorldArrays(
+            t=self.t,
+            ball=np.zeros((k, 6)),
+            ball_visible=np.zeros(k, dtype=bool),
+            robot_ids=tr.robot_ids,
+            robot_team=tr.robot_team,
+            robots=np.zeros((k, n, 6)),
+            robot_visible=np.zeros((k, n), dtype=bool),
+        )
+        w = self._world
+        self._world_query = (self.t, w.ball, w.ball_visible, w.robots, w.robot_visible)
+        self._world_call = tr.bound_world(self._world_query)
+        self._world_fresh = False
 
     def seed(self, seed: int | None) -> None:
         """Reseed the core's noise generator in place (the radio and vision share it)."""
@@ -326,6 +359,7 @@ class Core:
         self._n_touch[idx] = 0
         self.last_touch[idx] = -1
         self._started[idx] = True
+        self._truth_fresh = self._world_fresh = False
 
     def _randomize_pipeline(self, idx: np.ndarray) -> None:
         """The selected fields' randomised vision and radio figures."""
@@ -355,6 +389,7 @@ class Core:
         f.place(ball, ball_vel, robots)
         self.qpos[field] = f.data.qpos
         self.qvel[field] = f.data.qvel
+        self._truth_fresh = False
 
     # ------------------------------------------------------------------ stepping
 
@@ -377,15 +412,16 @@ class Core:
                 )
             self._all_started = True
         if self._fast is not None:
-            self._fast(rows)
+            self._fast(rows)  # frame += 1 in the C call
         else:
             self._step_frame(None, rows)
-        self.frame += 1
+            self.frame += 1
 
     def _sel(self, arr: np.ndarray, fields: np.ndarray | None) -> np.ndarray:
         return arr if fields is None else arr[fields]
 
     def _step_frame(self, fields: np.ndarray | None, rows: np.ndarray) -> None:
+        self._truth_fresh = self._world_fresh = False
         self.radio_queue.send(fields, rows)
         deliver, post = self.radio_queue.stage(fields)
         idx = self._all if fields is None else fields
@@ -449,42 +485,68 @@ class Core:
         self.vision.observe(
             t, qpos[:, b : b + 3], qpos[:, :b].reshape(-1, self.n_robots, 3), fields
         )
-        for frame in self.vision.poll(t, fields):
-            self.tracker.update(
-                frame.t_capture,
-                frame.present,
-                frame.ball_xy,
-                frame.ball_seen,
-                frame.robot_xy,
-                frame.robot_yaw,
-                frame.robot_seen,
-                fields,
-            )
+        self._track(self.vision.poll(t, fields), fields)
+
+    def _track(self, frames: list, fields: np.ndarray | None = None) -> None:
+        """Fold the vision's rounds of ``frames`` into the tracker, oldest first."""
+        update = self.tracker.update
+        for f in frames:
+            update(f.t_capture, f.present, f.ball_xy, f.ball_seen, f.robot_xy, f.robot_yaw,
+                   f.robot_seen, fields)  # fmt: skip
 
     # ------------------------------------------------------------------ state
 
     def world_state(self) -> BatchWorldArrays:
-        """The host's view of every field: the tracker's estimate at each field's time."""
-        return self.tracker.world_arrays(self.t)
+        """The host's view of every field: the tracker's estimate at each field's time
+        (arrays of its own; :meth:`world_view` is the same without the copies)."""
+        w = self.world_view()
+        return BatchWorldArrays(
+            t=self.t.copy(),
+            ball=w.ball.copy(),
+            ball_visible=w.ball_visible.copy(),
+            robot_ids=w.robot_ids,
+            robot_team=w.robot_team,
+            robots=w.robots.copy(),
+            robot_visible=w.robot_visible.copy(),
+        )
+
+    def world_view(self) -> BatchWorldArrays:
+        """:meth:`world_state` in the core's own arrays, without copies: overwritten by the
+        next :meth:`step`, :meth:`reset` or :meth:`place` (keep a copy, or call
+        :meth:`world_state`, to hold on to it); ``t`` is the core's :attr:`t`. Read only."""
+        if not self._world_fresh:
+            self._world_call()
+            self._world_fresh = True
+        return self._world
 
     def true_state(self) -> BatchWorldArrays:
-        """Every field's ground truth (for rewards and metrics; never for observations)."""
+        """Every field's ground truth (for rewards and metrics; never for observations):
+        arrays of its own, but for the visibility masks (all True, read only)."""
+        if not self._truth_fresh:
+            self._fill_truth()
+        return BatchWorldArrays(
+            t=self.t.copy(),
+            ball=self._true_ball.copy(),
+            ball_visible=self._visible[0],
+            robot_ids=self.robot_ids,
+            robot_team=self.robot_team,
+            robots=self._true_robots.copy(),
+            robot_visible=self._visible[1],
+        )
+
+    def _fill_truth(self) -> None:
+        """The truth of :meth:`true_state` from :attr:`qpos` and :attr:`qvel` (the
+        reference of ``pl_core_step``'s): robots' poses and rates (yaw wrapped to
+        [-pi, pi)), the ball's position and velocity."""
         k, n = self.n_fields, self.n_robots
-        robots = np.empty((k, n, 6))
+        robots = self._true_robots
         b, bv = self._ball_q, self._ball_v
         robots[..., :3] = self.qpos[:, :b].reshape(k, n, 3)
         robots[..., 3:] = self.qvel[:, :bv].reshape(k, n, 3)
         robots[..., 2] = np.mod(robots[..., 2] + math.pi, 2.0 * math.pi) - math.pi
-        ball = np.concatenate((self.qpos[:, b : b + 3], self.qvel[:, bv : bv + 3]), axis=1)
-        return BatchWorldArrays(
-            t=self.t.copy(),
-            ball=ball,
-            ball_visible=np.ones(k, dtype=bool),
-            robot_ids=self.robot_ids,
-            robot_team=self.robot_team,
-            robots=robots,
-            robot_visible=np.ones((k, n), dtype=bool),
-        )
+        self._true_ball[:, :3] = self.qpos[:, b : b + 3]
+        self._true_ball[:, 3:] = self.qvel[:, bv : bv + 3]
+        self._truth_fresh = True
 
     def warnings(self) -> dict[str, int]:
         """MuJoCo warnings of every field since their last reset, summed."""
@@ -493,77 +555,6 @@ class Core:
             for key, value in f.warnings().items():
                 total[key] = total.get(key, 0) + value
         return total
-
-    # ------------------------------------------------------------------ one-call frame
-
-    def _init_fast(self) -> None:
-        """The frame of every field in one C call (``pl_core_step``) where it applies: the
-        C backend and a radio without bit errors (a corrupted frame needs the decoder
-        between the stage and the physics). The same work as :meth:`_step_frame`, in the
-        same order, with the same random draws."""
-        self._all_started = False
-        self._fast = None
-        q = self.radio_queue
-        if self._lib is None or q.radio._chains:
-            return
-        k, n_teams = self.n_fields, len(q._teams)
-        self._t_arr = np.zeros(k * n_teams)
-        self._t0 = np.zeros(k)
-        self._fast_out = np.zeros(2, dtype=np.int32)
-        st = self._core_state = _frame_native.PipelineCore()
-        st.radio = ctypes.addressof(q._queue)
-        st.vision = self.vision.native_state
-        st.ctx = self._ctx.ctypes.data
-        st.n_fields, st.nq, st.nv, st.ball_q = k, self.nq, self.nv, self._ball_q
-        st.frame_time = self.steps_per_frame * self.dt
-        st.t_arr, st.t, st.t0 = (a.ctypes.data for a in (self._t_arr, self.t, self._t0))
-        st.slot_out = q._slot_out.ctypes.data
-        st.deliver, st.post, st.t_del, st.rare = q._stage_out
-        st.n_kicks, st.kicked = self._n_kicks.ctypes.data, self.kicked.ctypes.data
-        st.qpos, st.qvel = self.qpos.ctypes.data, self.qvel.ctypes.data
-        st.out = self._fast_out.ctypes.data
-        self._c_core_step = functools.partial(self._lib.pl_core_step, ctypes.addressof(st))
-        self._transmit = functools.partial(q.radio.transmit_all, self.t, n_teams, self._t_arr)
-        self._fast = self._step_fast
-
-    def _step_fast(self, rows: np.ndarray) -> None:
-        """:meth:`_step_frame` of every field: the radio's and the vision's draws, one C
-        call, the kicks (when there were any) and the tracker's update."""
-        if rows.dtype != np.int32 or not rows.flags.c_contiguous:
-            rows = np.ascontiguousarray(rows, dtype=np.int32)
-        q = self.radio_queue
-        self._transmit()
-        q._sends += 1
-        self.vision.draw_all()
-        st = self._core_state
-        st.rows = data_address(rows)
-        st.send_no = q._sends
-        rc = self._c_core_step()
-        while rc > 0:  # a ring is full (nothing done): grow it and run the frame again
-            if rc & 4:
-                self.vision.grow()
-            for team in (0, 1):
-                if rc >> team & 1:
-                    q._grow(team)
-            rc = self._c_core_step()
-        if rc:
-            raise RuntimeError(f"pl_core_step failed ({rc})")
-        n_kicks, rounds = self._fast_out.tolist()
-        if n_kicks or self.kicks:
-            self.kicks = []
-            if n_kicks:
-                self._record_kicks(None, self._all, self._n_kicks, self._t0)
-        tracker = self.tracker
-        for frame in self.vision.round_views(rounds) if rounds else ():
-            tracker.update(
-                frame.t_capture,
-                frame.present,
-                frame.ball_xy,
-                frame.ball_seen,
-                frame.robot_xy,
-                frame.robot_yaw,
-                frame.robot_seen,
-            )
 
 
 def field_generators(

@@ -499,15 +499,9 @@ class BatchVision:
         fields: np.ndarray | None,
     ) -> None:
         """:meth:`observe` in C: the draws into the fixed buffers, then one call."""
-        if fields is None:
-            m = self.n_fields
-            f_adr = None
-        else:
-            f = self._select(fields)
-            m = f.shape[0]
-            if m == 0:
-                return
-            f_adr = f.ctypes.data
+        m, f_adr, f = self._c_selection(fields)
+        if m == 0:
+            return
         t = np.asarray(t, dtype=np.float64)
         if t.ndim == 0:
             self._t_fill[:m] = t
@@ -563,14 +557,17 @@ class BatchVision:
         if self._noisy:
             rng.standard_normal(out=self._noise)
         if self._p_ball > 0.0:
-            rng.random(out=self._u_ball)
-        if self._robot_miss:
+            rng.random(out=self._u if self._robot_miss else self._u_ball)
+        elif self._robot_miss:
             rng.random(out=self._u_robot)
 
     def round_views(self, rounds: int) -> list[VisionFrames]:
         """The first ``rounds`` rounds of the C backend's poll output over every field
         (views, valid until the next poll)."""
-        m = self.n_fields
+        return self._views(self.n_fields, rounds)
+
+    def _views(self, m: int, rounds: int) -> list[VisionFrames]:
+        """The first ``rounds`` round buffers' first ``m`` rows (cached views)."""
         frames = self._frames.get(m)
         if frames is None:
             frames = self._frames[m] = self._round_views(m)
@@ -587,15 +584,9 @@ class BatchVision:
 
     def _poll_c(self, t_now: np.ndarray | float, fields: np.ndarray | None) -> list[VisionFrames]:
         """:meth:`poll` in C: one call writes the rounds into the output buffers."""
-        if fields is None:
-            m = self.n_fields
-            f_adr = None
-        else:
-            f = self._select(fields)
-            m = f.shape[0]
-            if m == 0:
-                return []
-            f_adr = f.ctypes.data
+        m, f_adr, f = self._c_selection(fields)
+        if m == 0:
+            return []
         if isinstance(t_now, (float, int)):
             self._t_now[0] = t_now
             t_adr, stride = self._t_now_adr, 0
@@ -617,10 +608,7 @@ class BatchVision:
             if rounds == _INT32_MIN:
                 raise IndexError(f"fields out of range for {self.n_fields} fields: {fields}")
             raise RuntimeError(f"{-rounds} rounds exceed the {self._cap} round buffers")
-        frames = self._frames.get(m)
-        if frames is None:
-            frames = self._frames[m] = self._round_views(m)
-        return frames[:rounds]
+        return self._views(m, rounds)
 
     def _init_native(self) -> None:
         """The C state struct and the fixed buffers of the draws and the time inputs."""
@@ -635,8 +623,11 @@ class BatchVision:
         st.p_ball, st.p_robot = float(self._p_ball), float(self._p_robot)
         st.time_eps = _TIME_EPS
         self._noise = np.zeros((k, n + 1, 3))
-        self._u_ball = np.zeros(k)
-        self._u_robot = np.zeros((k, max(n, 1)))
+        # the ball's and the robots' miss uniforms in one buffer: one draw fills both, the
+        # same numbers as two (the generator fills arrays in order)
+        self._u = np.zeros(k + k * max(n, 1))
+        self._u_ball = self._u[:k]
+        self._u_robot = self._u[k:].reshape(k, max(n, 1))
         self._t_fill = np.zeros(k)
         self._t_now = np.zeros(1)
         self._t_now_adr = self._t_now.ctypes.data
@@ -697,6 +688,14 @@ class BatchVision:
         return out
 
     # ------------------------------------------------------------------ internals
+
+    def _c_selection(self, fields: np.ndarray | None) -> tuple[int, int | None, np.ndarray | None]:
+        """The C calls' selection: ``(m, address of the int64 indices or None for all, the
+        index array or None)``."""
+        if fields is None:
+            return self.n_fields, None, None
+        f = self._select(fields)
+        return f.shape[0], f.ctypes.data, f
 
     def _select(self, fields: np.ndarray | None) -> np.ndarray:
         """The field index array for ``fields`` (None: all)."""

@@ -13,18 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import (
-    Limit,
-    Range,
-    TaskConfig,
-    check_horizon,
-    check_number,
-    check_weights,
-    const,
-    sample_range,
-    unit,
-    wrap,
-)
+from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
 from firmware_model.config import FRAME_RATE_HZ
 from firmware_model.packet import ANGULAR_SPEED_MAX_DEG_S
 
@@ -88,8 +77,7 @@ class CirclePassConfig(TaskConfig):
         put(self, "receive_radius_m", radius)
         put(self, "ball_inset_m",
             check_number("ball_inset_m", self.ball_inset_m, 0.0, 0.5, "in [0, 0.5] m"))  # fmt: skip
-        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
-        check_weights(self.weights)
+        self._check_horizon_and_weights()
         d = self.receiver_distance_m
         if (min(d) if isinstance(d, tuple) else d) <= radius:
             raise ValueError(
@@ -163,7 +151,7 @@ class CirclePassTask:
         self.hl, self.hw = half_length_m, half_width_m
         w = config.weights
         self._w = (const(w.success), const(-w.pass_error), const(-w.distance), const(w.time))
-        self._hl, self._hw_out = const(half_length_m), const(half_width_m + 0.05)
+        self._out = np.array([half_length_m, half_width_m + 0.05])
         self._radius, self._stop, self._mm = (
             const(config.receive_radius_m),
             const(0.05),
@@ -179,8 +167,11 @@ class CirclePassTask:
         self._max_dist = np.zeros(k)
         self._kick_frame = np.full(k, -1, dtype=np.int64)
         self._pass_error = np.full(k, np.nan)
-        self._zeros = np.zeros(k)
-        self._zeros.flags.writeable = False  # handed out every frame
+        # handed out every frame: read-only
+        self._zeros, self._time = np.zeros(k), np.full(k, w.time)
+        self._no_kick = np.zeros(k, dtype=bool)
+        for a in (self._zeros, self._time, self._no_kick):
+            a.flags.writeable = False
         self._rows = np.zeros((k, 1, 8), dtype=np.int32)
         self._rows[..., 0] = 1
         self._rows[..., 3] = 8  # dribble
@@ -240,11 +231,13 @@ class CirclePassTask:
         before = self._kick_frame < 0  # not kicked before this frame
         moved, off = xy - self._prev_xy, xy - self._ball0
         step, dist = np.hypot(moved[:, 0], moved[:, 1]), np.hypot(off[:, 0], off[:, 1])
+        self._prev_xy = xy  # truth is new every frame
+        if np.count_nonzero(before) == before.shape[0] and not np.count_nonzero(kicked):
+            return self._before_kick(ball, step, dist, frames)
         self._moving = self._moving + np.where(before, step, zero)
         self._max_dist = np.where(
             before & ~kicked, np.maximum(self._max_dist, dist), self._max_dist
         )
-        self._prev_xy = xy  # truth is new every frame
         terms = {
             "success": self._zeros,
             "pass_error": self._zeros,
@@ -262,7 +255,8 @@ class CirclePassTask:
         success = np.hypot(ball[:, 0] - tx, ball[:, 1] - ty) < self._radius
         terms["success"] = ws * success
         done_kick = self._kick_frame >= 0
-        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw_out)
+        beyond = np.abs(ball[:, :2]) > self._out  # (K, 2): past a goal line, a touch line
+        out = beyond[:, 0] | beyond[:, 1]
         stopped = done_kick & (np.hypot(bvx, bvy) < self._stop)
         metrics = {
             "success": success,
@@ -273,3 +267,28 @@ class CirclePassTask:
             "pass_error_rad": self._pass_error,
         }
         return terms, success | stopped | (out & done_kick), metrics
+
+    def _before_kick(self, ball: np.ndarray, step: np.ndarray, dist: np.ndarray,
+                     frames: np.ndarray):  # fmt: skip
+        """:meth:`evaluate` where no field has kicked, before or in this frame: the same
+        terms (in the same order) and metrics, bit for bit, in fewer operations."""
+        ws, _, wnd, _ = self._w
+        self._moving = self._moving + step
+        self._max_dist = np.maximum(self._max_dist, dist)
+        t = self.target
+        success = np.hypot(ball[:, 0] - t[:, 0], ball[:, 1] - t[:, 1]) < self._radius
+        terms = {
+            "success": ws * success,
+            "pass_error": self._zeros,
+            "distance": wnd * np.maximum(self._zero, dist - self._r),
+            "time": self._time,
+        }
+        metrics = {
+            "success": success,
+            "kicked": self._no_kick,
+            "time_s": frames / self._rate,
+            "moving_distance_mm": self._mm * self._moving,
+            "max_distance_mm": self._mm * self._max_dist,
+            "pass_error_rad": self._pass_error,
+        }
+        return terms, success.copy(), metrics

@@ -13,18 +13,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import (
-    Limit,
-    Range,
-    TaskConfig,
-    check_horizon,
-    check_number,
-    check_weights,
-    const,
-    sample_range,
-    unit,
-    wrap,
-)
+from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
 from firmware_model.config import FRAME_RATE_HZ
 
 __all__ = ["DynamicKickConfig", "DynamicKickTask", "DynamicKickWeights", "default_config"]
@@ -99,8 +88,7 @@ class DynamicKickConfig(TaskConfig):
         put(self, "success_angle_rad", angle)
         speed = check_number("min_kick_speed", self.min_kick_speed, 0.0, 10.0, "in [0, 10] m/s")
         put(self, "min_kick_speed", speed)
-        put(self, "max_episode_seconds", check_horizon(self.max_episode_seconds))
-        check_weights(self.weights)
+        self._check_horizon_and_weights()
 
 
 def default_config(**overrides: Any) -> DynamicKickConfig:
@@ -173,7 +161,7 @@ class DynamicKickTask:
         self._travel = np.zeros(k)
         # constant terms and metrics, handed out every frame: read-only
         self._time, self._zeros, self._nan = (_frozen(np.full(k, v)) for v in (w.time, 0.0, np.nan))
-        self._hl, self._hw = const(half_length_m), const(half_width_m)
+        self._hlw = np.array([half_length_m, half_width_m])
         self._rate = const(FRAME_RATE_HZ)
         self._starts = config.starts
 
@@ -239,7 +227,8 @@ class DynamicKickTask:
             terms["success"] = ws * success
             err = np.where(kicked, err, np.nan)
             speed = np.where(kicked, speed, 0.0)
-        out = (np.abs(ball[:, 0]) > self._hl) | (np.abs(ball[:, 1]) > self._hw)
+        beyond = np.abs(ball[:, :2]) > self._hlw  # (K, 2): past a goal line, a touch line
+        out = beyond[:, 0] | beyond[:, 1]
         metrics = {
             "success": success,
             "kicked": kicked,
