@@ -239,8 +239,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _run_against(args: argparse.Namespace) -> int:
     from baselines import bench_compare
 
-    if args.rounds < 1:
-        raise SystemExit(f"--rounds must be >= 1, got {args.rounds}")
     result = bench_compare.compare(args.against, rounds=args.rounds)
     print("\n".join(bench_compare.table(result)))
     if args.json is not None:

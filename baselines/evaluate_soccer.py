@@ -219,7 +219,7 @@ def build(spec: str, env_kwargs: dict[str, Any]) -> tuple[Any, list, list[_Skill
     )
     if dispatch is not None:
         rows = [r for r, n in enumerate(names) if team_of[n] == "blue"]
-        scripted = env.task._default_drivers(rows)  # noqa: SLF001 - the scenario's players
+        scripted = env.task.default_drivers(rows)  # the scenario's players
         dispatch.by_row = {r: skills.get(names[r], scripted[r]) for r in rows}
     for name, skill in skills.items():
         skill.target = _target(env.scenario, names, name, env.field.half_length_m)

@@ -68,9 +68,8 @@ from envs.radio_queue import RadioQueue
 from envs.scene import World
 from envs.sim_config import RandomizationConfig, SimConfig
 from envs.vision_batch import BatchVision
-from firmware_model.firmware import CMD_FIELDS
 from firmware_model.frame import FrameDecoder
-from firmware_model.native import data_address, select_backend
+from firmware_model.native import CMD_FIELDS, data_address, select_backend
 from host.tracker_batch import BatchTracker
 from host.world_state import BLUE, YELLOW, BatchWorldArrays
 

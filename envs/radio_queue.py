@@ -40,10 +40,10 @@ import functools
 import numpy as np
 
 from envs import _frame_native
-from firmware_model.firmware import CMD_FIELDS, _stage_numpy
 from firmware_model.frame import FRAME_BITS, FrameDecoder, encode_frame
-from firmware_model.native import data_address
+from firmware_model.native import CMD_FIELDS, data_address
 from firmware_model.radio import BatchRadio, flip_bits
+from firmware_model.sequence import stage_numpy
 from host.action import command_rows_to_commands, command_to_row
 
 __all__ = ["RadioQueue"]
@@ -408,7 +408,7 @@ class RadioQueue:
             last = self.last_sequence[fields].reshape(-1)
             missed = self.missed[fields].reshape(-1)
             stale = self.stale[fields].reshape(-1)
-        _stage_numpy(
+        stage_numpy(
             staged.reshape(1, -1, CMD_FIELDS), seq.reshape(1, -1), cmd, last, missed, wf, stale
         )
         if fields is not None:
@@ -449,7 +449,7 @@ class RadioQueue:
         if frames:
             seq = np.repeat(np.array(seqs, dtype=np.int32)[:, None], rows.size, axis=1)
             wf = self.watchdog_frames
-            _stage_numpy(np.array(frames), seq, cmd, last, self.missed[i, rows], wf, stale)
+            stage_numpy(np.array(frames), seq, cmd, last, self.missed[i, rows], wf, stale)
         self.commands[i, rows] = cmd
         self.last_sequence[i, rows] = last
         self.stale[i, rows] = stale

@@ -1,4 +1,4 @@
-"""Start layouts, referee geometry and scripted drivers of the multi-robot env.
+"""Start layouts and scripted drivers of the multi-robot env (referee: envs.tasks.referee).
 
 :mod:`envs.ssl_soccer_v0` is the facade; this module holds what it is built from, each piece
 testable on its own:
@@ -6,8 +6,6 @@ testable on its own:
 * layouts: :func:`sample_throw_in` (the section 5 throw-in: kicker, receivers, defenders)
   and :func:`sample_kickoff` (kick-off formation with jitter), drawing only from the
   generator they are given;
-* the referee's geometry, re-exported from :mod:`envs.tasks.referee`: :func:`ball_status`,
-  :func:`touch_line_crossing`, :func:`restart_placement`, :func:`restart_clearance`;
 * scripted drivers, callables ``driver(world, row) -> RobotCommand`` (the
   :data:`envs.priors.Prior` signature) for the robots not under learning:
   :class:`ThrowInKicker` (circle the ball, then pass, after section 5 of the paper),
@@ -31,44 +29,22 @@ import numpy as np
 from envs.field_config import FieldConfig
 from envs.priors import sample_range
 from envs.scene import home_poses
-from envs.tasks.referee import (  # re-exported: the referee's geometry lives there
-    BALL_IN_PLAY,
-    GOAL_NEG_X,
-    GOAL_POS_X,
-    OVER_GOAL_LINE,
-    OVER_TOUCH_LINE,
-    RESTART_BALL_GAP_M,
-    ball_status,
-    restart_clearance,
-    restart_placement,
-    touch_line_crossing,
-)
 from firmware_model.config import KICK_POWER_MAX
 from firmware_model.packet import KICK_ARM, RobotCommand
 from host.world_state import BLUE, WorldArrays
 
 __all__ = [
-    "BALL_IN_PLAY",
     "DriveGains",
-    "GOAL_NEG_X",
-    "GOAL_POS_X",
     "Interceptor",
     "Layout",
-    "OVER_GOAL_LINE",
-    "OVER_TOUCH_LINE",
     "OpenPlayPlayer",
-    "RESTART_BALL_GAP_M",
     "Receiver",
     "ThrowInKicker",
     "ThrowInParams",
-    "ball_status",
     "check_in_range",
     "kick_power_for_speed",
     "sample_kickoff",
-    "restart_clearance",
-    "restart_placement",
     "sample_throw_in",
-    "touch_line_crossing",
 ]
 
 Range = float | tuple[float, float]

@@ -107,11 +107,7 @@ from firmware_model.native import (
 )
 from firmware_model.packet import RobotCommand
 from firmware_model.params import build_params, ticks_per_step, validate_config
-from firmware_model.sequence import FrameStager, stage_numpy
-
-# envs/radio_queue.py imports the NumPy staging from here until it imports
-# firmware_model.sequence.stage_numpy; delete this alias then.
-_stage_numpy = stage_numpy
+from firmware_model.sequence import FrameStager
 
 __all__ = [
     "BACKENDS",

@@ -22,7 +22,7 @@ from envs.priors import Prior, reset_prior, resolve_prior
 from envs.scene import home_poses
 from envs.tasks import referee as R
 from envs.tasks.soccer_config import SoccerConfig
-from firmware_model.firmware import CMD_FIELDS
+from firmware_model.native import CMD_FIELDS
 from host.action import (
     ACTION_SIZE,
     ActionConfig,
@@ -195,7 +195,7 @@ class SoccerTask:
         names = list(self.core.robot_names)
         agents = set(self.possible_agents)
         driven = [r for r in range(self.n) if names[r] not in agents]
-        out = self._default_drivers(driven)
+        out = self.default_drivers(driven)
         if callable(drivers):
             out = dict.fromkeys(driven, drivers)
         elif drivers is not None:
@@ -211,7 +211,7 @@ class SoccerTask:
                 out[names.index(name)] = driver
         return [(row, out[row]) for row in sorted(out)]
 
-    def _default_drivers(self, rows: list[int]) -> dict[int, Prior]:
+    def default_drivers(self, rows: list[int]) -> dict[int, Prior]:
         c, cfg = self.config, self.core.config
         kick_max = cfg.robot.kicker.straight_max_speed_m_s
         if self.scenario == "throw_in":

@@ -14,6 +14,7 @@ from envs.core import SimConfig
 from envs.field_config import FieldConfig
 from envs.priors import stand_still
 from envs.ssl_soccer_v0 import REWARD_TERMS, SSLSoccerEnv, env, parallel_env
+from envs.tasks import referee as R
 from envs.vision import VisionConfig
 from firmware_model.config import GeometryConfig
 from host.observation import ObservationSpec, build_observations
@@ -359,15 +360,15 @@ def test_untouched_ball_out_of_play_restarts(start, velocity, kind, team, spot) 
 
 def test_ball_status_and_crossing() -> None:
     def status(x: float, y: float, z: float = R_BALL) -> str:
-        return S.ball_status(np.array([x, y, z]), FIELD, R_BALL)
+        return R.ball_status(np.array([x, y, z]), FIELD, R_BALL)
 
-    assert status(0.0, HW) == S.BALL_IN_PLAY  # on the line is in play
-    assert status(0.0, HW + R_BALL + 1e-3) == S.OVER_TOUCH_LINE
-    assert status(HL + R_BALL + 1e-3, 0.4) == S.GOAL_POS_X
-    assert status(-HL - R_BALL - 1e-3, -0.4) == S.GOAL_NEG_X
-    assert status(HL + R_BALL + 1e-3, 0.6) == S.OVER_GOAL_LINE
-    assert status(HL + R_BALL + 1e-3, 0.0, 0.5) == S.OVER_GOAL_LINE  # over the goal
-    x = S.touch_line_crossing(np.array([1.0, HW]), np.array([1.2, HW + 0.1]), FIELD, R_BALL)
+    assert status(0.0, HW) == R.BALL_IN_PLAY  # on the line is in play
+    assert status(0.0, HW + R_BALL + 1e-3) == R.OVER_TOUCH_LINE
+    assert status(HL + R_BALL + 1e-3, 0.4) == R.GOAL_POS_X
+    assert status(-HL - R_BALL - 1e-3, -0.4) == R.GOAL_NEG_X
+    assert status(HL + R_BALL + 1e-3, 0.6) == R.OVER_GOAL_LINE
+    assert status(HL + R_BALL + 1e-3, 0.0, 0.5) == R.OVER_GOAL_LINE  # over the goal
+    x = R.touch_line_crossing(np.array([1.0, HW]), np.array([1.2, HW + 0.1]), FIELD, R_BALL)
     assert x == pytest.approx(1.0 + 0.2 * R_BALL / 0.1)
 
 
