@@ -118,7 +118,7 @@ TERMS: dict[str, Callable[[SoccerTask, BatchWorldArrays, dict], np.ndarray]] = {
 
 
 class SoccerTask:
-    """One soccer task on every field of ``core`` (a ``BatchCore`` / ``Core``).
+    """One soccer task on every field of ``core`` (an :class:`envs.core.Core`).
 
     Args:
         config: the task.
