@@ -29,6 +29,7 @@ import numpy as np
 from envs.field_config import FieldConfig
 from envs.priors import sample_range
 from envs.scene import home_poses
+from envs.tasks.base import ROBOT_BALL_CLEARANCE_M
 from firmware_model.config import KICK_POWER_MAX
 from firmware_model.packet import KICK_ARM, RobotCommand
 from host.world_state import BLUE, WorldArrays
@@ -110,7 +111,7 @@ class ThrowInParams:
     LIMITS: ClassVar[dict[str, tuple[float, float, str]]] = {
         "ball_x_m": (-6.0, 6.0, "along the touch line; the field's own ends are checked too"),
         "ball_inset_m": (0.0, 1.0, "inside the touch line"),
-        "kicker_distance_m": (0.111, 1.0, "the hull (89 mm) plus the ball (21.5 mm) at least"),
+        "kicker_distance_m": (ROBOT_BALL_CLEARANCE_M, 1.0, "the hull plus the ball at least"),
         "rotation_deg": (0.0, 180.0, "an angle at the ball"),
         "receiver_distance_m": (0.3, 6.0, "off the ball, on the field"),
         "defender_distance_m": (0.5, 6.0, "the rules' 0.5 m from the ball at least"),

@@ -21,7 +21,15 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 
-from firmware_model.config import FRAME_RATE_HZ
+from classical.field import BallConfig
+from firmware_model.config import FRAME_RATE_HZ, GeometryConfig
+
+ROBOT_BALL_CLEARANCE_M = math.ceil(1e3 * (GeometryConfig().radius_m + BallConfig().radius_m)) / 1e3
+"""A ball centre closer to a robot's centre than this (hull radius + ball radius, up to the
+next mm: 0.111 m) is inside the robot: the least start distance of a robot from the ball."""
+
+BALL_AT_FRONT_M = math.ceil(1e3 * (GeometryConfig().front_distance_m + BallConfig().radius_m)) / 1e3
+"""The robot centre to a ball touching its flat front (up to the next mm: 0.103 m)."""
 
 Range = float | tuple[float, float]
 """A start keyword: a value, or a ``(low, high)`` range sampled uniformly per episode."""

@@ -13,7 +13,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
+from envs.tasks.base import (
+    ROBOT_BALL_CLEARANCE_M,
+    Limit,
+    Range,
+    TaskConfig,
+    check_number,
+    const,
+    sample_range,
+    unit,
+    wrap,
+)
 from firmware_model.config import FRAME_RATE_HZ
 from firmware_model.packet import ANGULAR_SPEED_MAX_DEG_S
 
@@ -22,7 +32,7 @@ __all__ = ["CirclePassConfig", "CirclePassTask", "CirclePassWeights", "default_c
 START_LIMITS: dict[str, Limit] = {
     "rotation_deg": Limit(0.0, 180.0, "deg", "the arc R-B-G; the angle R-B-R* is 180 - it"),
     "start_distance_mm": Limit(
-        111.0, 1000.0, "mm", "the kicker clear of the ball (89 + 21.5 mm) and within 1 m"
+        1e3 * ROBOT_BALL_CLEARANCE_M, 1000.0, "mm", "the kicker clear of the ball, within 1 m"
     ),
     "receiver_distance_m": Limit(
         0.3, 5.0, "m", "the receiver clear of the ball and inside the 6 m wide field"

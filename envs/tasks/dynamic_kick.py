@@ -13,7 +13,17 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from envs.tasks.base import Limit, Range, TaskConfig, check_number, const, sample_range, unit, wrap
+from envs.tasks.base import (
+    BALL_AT_FRONT_M,
+    Limit,
+    Range,
+    TaskConfig,
+    check_number,
+    const,
+    sample_range,
+    unit,
+    wrap,
+)
 from firmware_model.config import FRAME_RATE_HZ
 
 __all__ = ["DynamicKickConfig", "DynamicKickTask", "DynamicKickWeights", "default_config"]
@@ -25,10 +35,10 @@ START_LIMITS: dict[str, Limit] = {
     "ball_speed": Limit(0.0, MAX_BALL_SPEED_M_S, "m/s", "at most the SSL's 6.5 m/s"),
     "ball_angle_deg": Limit(-180.0, 180.0, "deg", "an angle"),
     "ball_distance_m": Limit(
-        0.103,
+        BALL_AT_FRONT_M,
         1.0,
         "m",
-        "from a ball touching the robot's front (81 + 21.5 mm) to 1 m: the "
+        "from a ball touching the robot's front to 1 m: the "
         "robot starts 1 m inside the field lines, so the ball starts inside the field",
     ),
     "ball_offset_deg": Limit(-180.0, 180.0, "deg", "an angle"),
@@ -64,7 +74,7 @@ class DynamicKickConfig(TaskConfig):
             (0.1 rad), in (0, pi].
         min_kick_speed: ... and at least this speed, m/s (1.0), in [0, 10].
         max_episode_seconds: the horizon (4 s: 240 frames).
-    weights: the reward weights.
+        weights: the reward weights.
     """
 
     ball_speed: Range = (0.5, 2.0)
