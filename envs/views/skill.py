@@ -291,7 +291,7 @@ class SkillVectorEnv(VectorEnv):
         terms, terminated, metrics = self.task.evaluate(
             core.true_state(), self._kicked(), self._frames
         )
-        truncated = ~terminated & (self._frames >= self._max)
+        truncated = np.greater(self._frames >= self._max, terminated)  # and not terminated
         reward = functools.reduce(operator.add, terms.values())  # sum() less its 0 +
         self._world = core.world_view()
         return self._observe(), reward, terminated, truncated, terms, metrics
