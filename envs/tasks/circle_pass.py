@@ -285,8 +285,8 @@ class CirclePassTask:
         ws, _, wnd, _ = self._w
         self._moving = self._moving + step
         self._max_dist = np.maximum(self._max_dist, dist)
-        t = self.target
-        success = np.hypot(ball[:, 0] - t[:, 0], ball[:, 1] - t[:, 1]) < self._radius
+        d = ball[:, :2] - self.target
+        success = np.hypot(d[:, 0], d[:, 1]) < self._radius
         terms = {
             "success": ws * success,
             "pass_error": self._zeros,

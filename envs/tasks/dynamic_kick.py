@@ -183,8 +183,10 @@ class DynamicKickTask:
         """No teammates to drive."""
         return None
 
-    def _facing(self, r: np.ndarray, target: np.ndarray) -> np.ndarray:
-        d = target - r[:, :2]
+    def _facing(self, r: np.ndarray, xy: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The cosine of the angle between the front of robots ``r`` (at ``xy``, their
+        ``r[:, :2]``) and the direction to ``target``."""
+        d = target - xy
         return np.cos(wrap(np.arctan2(d[:, 1], d[:, 0]) - r[:, 2]))
 
     def start(self, fields: np.ndarray, truth: Any, samples: list[tuple]) -> None:
@@ -194,7 +196,7 @@ class DynamicKickTask:
         r = truth.robots[fields, 0]
         xy = r[:, :2]
         self._prev_dist[fields] = np.hypot(*(truth.ball[fields, :2] - xy).T)
-        self._prev_face[fields] = self._facing(r, self.target[fields])
+        self._prev_face[fields] = self._facing(r, xy, self.target[fields])
         self._travel = self._travel.copy()  # the old one may be in the last step's info
         self._travel[fields] = 0.0
         self._prev_xy[fields] = xy
@@ -214,7 +216,7 @@ class DynamicKickTask:
         moved = xy - self._prev_xy
         dist = np.hypot(to_ball[:, 0], to_ball[:, 1])
         self._travel = self._travel + np.hypot(moved[:, 0], moved[:, 1])
-        face = self._facing(r, self.target)
+        face = self._facing(r, xy, self.target)
         self._prev_xy = xy  # truth is new every frame
         wa, wf, wk, ws, _ = self._w
         terms = {
