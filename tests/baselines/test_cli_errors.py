@@ -20,6 +20,16 @@ from baselines.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout under test
 KICK = ["evaluate", "--env", "RoboDragons/DynamicKick-v0", "--episodes", "1", "--no-progress"]
+SOCCER = [
+    "evaluate",
+    "--env",
+    "ssl_soccer_v0",
+    "--skill",
+    "zero",
+    "--episodes",
+    "1",
+    "--env-kwargs",
+]
 
 
 def dragons(*argv: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
@@ -117,34 +127,8 @@ def test_debug_after_the_command_lets_the_exception_through() -> None:
         ([*KICK, "--skill", "zero", "--env-kwargs", '{"ball_speed": -1}'], "ball_speed=-1"),
         ([*KICK, "--skill", "zero", "--out", "@file"], "argument --out: "),
         ([*KICK, "--skill", "zero", "--json", "@dir"], "is a directory, not a file"),
-        (
-            [
-                "evaluate",
-                "--env",
-                "ssl_soccer_v0",
-                "--skill",
-                "zero",
-                "--episodes",
-                "1",
-                "--env-kwargs",
-                '{"rotation_deg": 1000}',
-            ],
-            "--env-kwargs: rotation_deg=1000",
-        ),  # fmt: skip
-        (
-            [
-                "evaluate",
-                "--env",
-                "ssl_soccer_v0",
-                "--skill",
-                "zero",
-                "--episodes",
-                "1",
-                "--env-kwargs",
-                '{"nope": 1}',
-            ],
-            "--env-kwargs: unexpected keyword argument 'nope'",
-        ),  # fmt: skip
+        ([*SOCCER, '{"rotation_deg": 1000}'], "--env-kwargs: rotation_deg=1000"),
+        ([*SOCCER, '{"nope": 1}'], "--env-kwargs: unexpected keyword argument 'nope'"),
         (["evaluate", "--env", "ssl_soccer_v0", "--skill", "blue_0=zero"], "play a whole team"),
         (["evaluate", "--env", "ssl_soccer_v0", "--skill", "blue=dance"], "unknown player"),
         (["bench", "--json", "@file/b.json"], "argument --json: "),

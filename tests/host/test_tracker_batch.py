@@ -15,6 +15,7 @@ import pytest
 from host import _native
 from host.tracker import Tracker, TrackerConfig
 from host.tracker_batch import BatchTracker, py_hypot
+from host.tracker_config import COUNTERS
 from host.world_state import BLUE, YELLOW, BatchWorldArrays, Detection
 
 
@@ -170,21 +171,6 @@ def assert_field_matches(batch: BatchWorldArrays, k: int, tracker: Tracker, t: f
     unseen = np.setdiff1d(np.arange(IDS.shape[0]), seen)
     assert not batch.robot_visible[k, unseen].any()
     assert not batch.robots[k, unseen].any()
-
-
-COUNTERS = (
-    "frames",
-    "stale_frames",
-    "robot_resets",
-    "ball_outliers",
-    "ball_resets",
-    "stale_measurements",
-    "bad_times",
-    "bad_positions",
-    "bad_orientations",
-    "clock_outliers",
-    "clock_jumps",
-)
 
 
 def assert_counters_match(batch: BatchTracker, trackers: list[Tracker]) -> None:
