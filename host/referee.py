@@ -29,7 +29,7 @@ from google.protobuf import unknown_fields
 from google.protobuf.message import DecodeError, Message
 
 from host.proto.ssl_gc_referee_message_pb2 import Referee
-from host.udp import is_multicast, receiver_socket
+from host.udp import DatagramEnd, DatagramRejected, is_multicast, receiver_socket
 from host.vision_io import MAX_DATAGRAM
 
 __all__ = [
@@ -102,16 +102,9 @@ REJECT_KINDS = (
 """Why a datagram was dropped; the keys of :attr:`RefereeReceiver.rejected`."""
 
 
-class RefereeDecodeError(ValueError):
-    """Bytes that are not a usable referee message; the message says why.
-
-    Attributes:
-        kind: one of :data:`REJECT_KINDS`.
-    """
-
-    def __init__(self, message: str, kind: str = "decode") -> None:
-        super().__init__(message)
-        self.kind = kind
+class RefereeDecodeError(DatagramRejected):
+    """Bytes that are not a usable referee message; the message says why and ``kind`` is
+    one of :data:`REJECT_KINDS`."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -462,7 +455,7 @@ def _counter_behind(new: int, last: int) -> bool:
     return 0 < (last - new) % (1 << 32) < (1 << 31)
 
 
-class RefereeReceiver:
+class RefereeReceiver(DatagramEnd):
     """Non-blocking referee receiver on a UDP socket.
 
     By default it joins the game controller's multicast group 224.5.23.1 on port 10003. Any
@@ -595,17 +588,3 @@ class RefereeReceiver:
     def strategy(self, our_team: Team | str) -> Strategy:
         """The tracker's strategy for ``our_team`` (HALT before any message)."""
         return self.tracker.strategy(our_team)
-
-    def fileno(self) -> int:
-        """The socket's file descriptor (for ``select``)."""
-        return self._sock.fileno()
-
-    def close(self) -> None:
-        """Close the socket."""
-        self._sock.close()
-
-    def __enter__(self) -> RefereeReceiver:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

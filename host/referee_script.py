@@ -38,7 +38,7 @@ from host.referee import (
     RefereeLimits,
     Stage,
 )
-from host.udp import sender_socket
+from host.udp import DatagramSender
 
 __all__ = [
     "DEFAULT_BLUE",
@@ -264,12 +264,9 @@ def _now_us(wall_clock: Callable[[], float]) -> int:
     return round(wall_clock() * S_TO_US)
 
 
-class RefereeSender:
-    """Sends referee messages over UDP, as a game controller would.
-
-    A multicast destination gets the given TTL and multicast loopback (so a receiver on the
-    same machine hears it).
-    """
+class RefereeSender(DatagramSender):
+    """Sends referee messages over UDP (to the game controller's group unless told), as a
+    game controller would; see :class:`~host.udp.DatagramSender`."""
 
     def __init__(
         self,
@@ -278,27 +275,11 @@ class RefereeSender:
         ttl: int = 1,
         interface: str | None = None,
     ) -> None:
-        """Open the socket.
-
-        Args:
-            address: destination (multicast group or unicast address).
-            port: destination port.
-            ttl: multicast time-to-live.
-            interface: local interface address for multicast (None: the system's choice).
-        """
-        self.destination = (address, port)
-        self.sent = 0
-        self._sock = sender_socket(address, ttl, interface)
+        super().__init__(address, port, ttl, interface)
 
     def send(self, msg: Referee) -> int:
         """Serialise and send one message; returns the bytes sent."""
         return self.send_bytes(msg.SerializeToString())
-
-    def send_bytes(self, data: bytes) -> int:
-        """Send one raw datagram (any bytes; tests use this for garbage)."""
-        n = self._sock.sendto(data, self.destination)
-        self.sent += 1
-        return n
 
     def play(
         self,
@@ -342,13 +323,3 @@ class RefereeSender:
                 sent += 1
                 t_resend += resend_period_s
         return sent
-
-    def close(self) -> None:
-        """Close the socket."""
-        self._sock.close()
-
-    def __enter__(self) -> RefereeSender:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -1,7 +1,8 @@
 """The host's UDP ends, written once: ``HOST:PORT`` addresses, receiving sockets (a multicast
 group joined, or a unicast address bound) and sending sockets (multicast TTL and loopback
 where the destination is a group). Used by the vision and referee receivers, the senders of
-vision, referee and radio frames, and the simulator's server."""
+vision, referee and radio frames, and the simulator's server; :class:`DatagramSender` and
+:class:`DatagramEnd` are the parts the vision and referee senders and receivers share."""
 
 from __future__ import annotations
 
@@ -9,7 +10,29 @@ import ipaddress
 import socket
 import struct
 
-__all__ = ["address_arg", "is_multicast", "parse_address", "receiver_socket", "sender_socket"]
+__all__ = [
+    "DatagramEnd",
+    "DatagramRejected",
+    "DatagramSender",
+    "address_arg",
+    "is_multicast",
+    "parse_address",
+    "receiver_socket",
+    "sender_socket",
+]
+
+
+class DatagramRejected(ValueError):
+    """Bytes refused where they enter the host (a datagram or a log record); the message
+    says why and ``kind`` names it for the receiver's counters.
+
+    Attributes:
+        kind: why, one of the receiver's reject kinds.
+    """
+
+    def __init__(self, message: str, kind: str = "decode") -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 def is_multicast(address: str) -> bool:
@@ -91,3 +114,51 @@ def sender_socket(
             sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(interface))
     sock.setblocking(blocking)
     return sock
+
+
+class DatagramEnd:
+    """One UDP socket held as ``_sock``: its descriptor for ``select``, closing, and use as
+    a context manager (closed on leaving)."""
+
+    _sock: socket.socket
+
+    def fileno(self) -> int:
+        """The socket's file descriptor (for ``select``)."""
+        return self._sock.fileno()
+
+    def close(self) -> None:
+        """Close the socket."""
+        self._sock.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class DatagramSender(DatagramEnd):
+    """Sends datagrams to one destination over UDP, counting them in ``sent``.
+
+    A multicast destination gets the given TTL and multicast loopback (so a receiver on the
+    same machine hears it).
+    """
+
+    def __init__(self, address: str, port: int, ttl: int = 1, interface: str | None = None) -> None:
+        """Open the socket.
+
+        Args:
+            address: destination (multicast group or unicast address).
+            port: destination port.
+            ttl: multicast time-to-live.
+            interface: local interface address for multicast (None: the system's choice).
+        """
+        self.destination = (address, port)
+        self.sent = 0
+        self._sock = sender_socket(address, ttl, interface)
+
+    def send_bytes(self, data: bytes) -> int:
+        """Send one raw datagram (any bytes; tests use this for garbage); the bytes sent."""
+        n = self._sock.sendto(data, self.destination)
+        self.sent += 1
+        return n

@@ -33,7 +33,7 @@ from host.proto.checks import (
 from host.proto.ssl_vision_detection_pb2 import SSL_DetectionFrame, SSL_DetectionRobot
 from host.proto.ssl_vision_geometry_pb2 import SSL_GeometryData
 from host.proto.ssl_vision_wrapper_pb2 import SSL_WrapperPacket
-from host.udp import is_multicast, receiver_socket, sender_socket
+from host.udp import DatagramEnd, DatagramSender, is_multicast, receiver_socket
 from host.world_state import Detection
 
 if TYPE_CHECKING:
@@ -265,7 +265,7 @@ CLOCK_RESYNC_PACKETS = 10
 clock was stepped, or the first packet was the bad one)."""
 
 
-class VisionReceiver:
+class VisionReceiver(DatagramEnd):
     """Non-blocking SSL-Vision receiver on a UDP socket.
 
     By default it joins SSL-Vision's multicast group 224.5.23.2 on port 10006. Any other
@@ -400,27 +400,10 @@ class VisionReceiver:
             "clock",
         )
 
-    def fileno(self) -> int:
-        """The socket's file descriptor (for ``select``)."""
-        return self._sock.fileno()
 
-    def close(self) -> None:
-        """Close the socket."""
-        self._sock.close()
-
-    def __enter__(self) -> VisionReceiver:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class VisionSender:
-    """Sends wrapper packets over UDP, for tests and for replaying the simulator or logs.
-
-    A multicast destination gets the given TTL and multicast loopback (so a receiver on the
-    same machine hears it).
-    """
+class VisionSender(DatagramSender):
+    """Sends wrapper packets over UDP (to the SSL-Vision group unless told), for tests and
+    for replaying the simulator or logs; see :class:`~host.udp.DatagramSender`."""
 
     def __init__(
         self,
@@ -429,34 +412,8 @@ class VisionSender:
         ttl: int = 1,
         interface: str | None = None,
     ) -> None:
-        """Open the socket.
-
-        Args:
-            address: destination (multicast group or unicast address).
-            port: destination port.
-            ttl: multicast time-to-live.
-            interface: local interface address for multicast (None: the system's choice).
-        """
-        self.destination = (address, port)
-        self.sent = 0
-        self._sock = sender_socket(address, ttl, interface)
+        super().__init__(address, port, ttl, interface)
 
     def send(self, det: Detection) -> int:
         """Encode and send one detection; returns the bytes sent."""
         return self.send_bytes(detection_to_wrapper(det))
-
-    def send_bytes(self, data: bytes) -> int:
-        """Send one raw datagram (any bytes; tests use this for garbage)."""
-        n = self._sock.sendto(data, self.destination)
-        self.sent += 1
-        return n
-
-    def close(self) -> None:
-        """Close the socket."""
-        self._sock.close()
-
-    def __enter__(self) -> VisionSender:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from host.proto.ssl_vision_detection_pb2 import SSL_DetectionFrame, SSL_DetectionRobot
 from host.proto.ssl_vision_geometry_pb2 import SSL_GeometryData
+from host.udp import DatagramRejected
 
 __all__ = [
     "DEFAULT_LIMITS",
@@ -40,16 +41,9 @@ REJECT_KINDS = (
 """Why a datagram or log payload was dropped; the keys of the ``rejected`` counters."""
 
 
-class VisionDecodeError(ValueError):
-    """Bytes that are not a usable SSL-Vision wrapper packet; the message says why.
-
-    Attributes:
-        kind: one of :data:`REJECT_KINDS`.
-    """
-
-    def __init__(self, message: str, kind: str = "decode") -> None:
-        super().__init__(message)
-        self.kind = kind
+class VisionDecodeError(DatagramRejected):
+    """Bytes that are not a usable SSL-Vision wrapper packet; the message says why and
+    ``kind`` is one of :data:`REJECT_KINDS`."""
 
 
 @dataclass(frozen=True, slots=True)
