@@ -47,6 +47,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "trainreport": ("baselines.train_report", "shipped policies vs classical on unseen seeds"),
     "sim": ("baselines.sim_cmd", "the simulator over UDP: vision, radio, ssl-sim control, referee"),
     "host": ("baselines.host_cmd", "the host program: vision + referee in, 60 Hz radio frames out"),
+    "view": ("baselines.view_cmd", "the View module: a live page of the host, simulator or a log"),
 }
 
 

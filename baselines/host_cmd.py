@@ -5,6 +5,8 @@ referee on ``--referee`` (the game controller's group by default; ``--no-referee
 ``--strategy``), sends our team's 71-byte frames to ``--radio`` at 60 Hz, and prints a line
 every ``--log-every`` frames (time split, malformed datagrams). ``--policy DIR``: an export
 folder (``dragons export``) whose residual policy runs on our free kick's kicker.
+``--view HOST:PORT``: one state datagram a frame to ``dragons view`` (:mod:`host.view_link`);
+``--control HOST:PORT``: the view's skill-per-role datagrams are taken there.
 """
 
 from __future__ import annotations
@@ -59,6 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--record", default=None, metavar="LOG",
                         help="write every detection frame the host accepts to this SSL log "
                         "(.gz: gzip)")  # fmt: skip
+    parser.add_argument("--view", type=address_arg("--view"), default=None, metavar="HOST:PORT",
+                        help="send one state datagram a frame to dragons view here (dropped, "
+                        "never waited on, when the view is slow or absent)")  # fmt: skip
+    parser.add_argument("--control", type=address_arg("--control"), default=None,
+                        metavar="HOST:PORT", help="receive the view's control datagrams "
+                        "(skill per role) here (needs --view)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=None, help="stop after this long")
     parser.add_argument("--log-every", type=int, default=60, help="frames per log line")
 
@@ -108,9 +116,26 @@ def run(args: argparse.Namespace) -> int:
             f"{args.radio[0]}:{args.radio[1]}",
             flush=True,
         )
+        view = None
+        if args.view is not None:
+            from host.view_link import ViewLink
+
+            try:
+                view = ViewLink(args.view, args.control)
+            except OSError as exc:
+                raise UsageError(f"--control: cannot open {args.control}: {exc}") from None
+            print(f"dragons host: view to {args.view[0]}:{args.view[1]}"
+                  + (f", control on {args.control[0]}:{view.control_port}" if args.control
+                     else ""), flush=True)  # fmt: skip
+        elif args.control is not None:
+            raise UsageError("--control needs --view")
         loop = HostLoop(rserver, soccer, log=lambda s: print(s, flush=True),
-                        log_every=args.log_every)  # fmt: skip
-        loop.run(args.seconds)
+                        log_every=args.log_every, view=view)  # fmt: skip
+        try:
+            loop.run(args.seconds)
+        finally:
+            if view is not None:
+                view.close()
         print(f"dragons host: {loop.frames} frames, {loop.sent} sent; malformed "
               f"{rserver.malformed()}", flush=True)  # fmt: skip
     return 0

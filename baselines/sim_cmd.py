@@ -12,7 +12,9 @@ simulator's defaults (``RobotControl`` on 0.0.0.0:10301 blue and 0.0.0.0:10302 y
 without ``--ssl-sim``). ``--referee-script FILE`` plays a script of referee commands
 (:mod:`host.referee_script`) to ``--referee`` (default the game controller's multicast
 224.5.23.1:10003) on the simulated clock; a bad script is refused before the server starts,
-naming ``file:line``.
+naming ``file:line``. ``--truth HOST:PORT`` sends the ground truth every frame for
+``dragons view``; ``SimulatorControl.simulation_speed`` pauses (0), runs (1) and steps (-n)
+the simulation.
 """
 
 from __future__ import annotations
@@ -94,6 +96,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"where the script's referee messages go (default {DEFAULT_REFEREE_GROUP}:"
         f"{DEFAULT_REFEREE_PORT})",
     )
+    parser.add_argument(
+        "--truth",
+        type=address_arg("--truth"),
+        default=None,
+        metavar="HOST:PORT",
+        help="send the ground truth (ball, robots, radio counters) here every frame, for "
+        "dragons view (default: not sent)",
+    )
     parser.add_argument("--blue", type=int, default=6, help="blue robots, 0-6 (default 6)")
     parser.add_argument("--yellow", type=int, default=6, help="yellow robots, 0-6 (default 6)")
     parser.add_argument(
@@ -127,7 +137,8 @@ def run(args: argparse.Namespace) -> int:
         for name, default in SSL_SIM_DEFAULTS.items()
     }
     sim = SimConfig(n_blue=args.blue, n_yellow=args.yellow)
-    config = ServerConfig(vision=args.vision, radio=args.radio, referee=args.referee, **ports)
+    config = ServerConfig(vision=args.vision, radio=args.radio, referee=args.referee,
+                          truth=args.truth, **ports)  # fmt: skip
     frames = None if args.seconds is None else max(1, round(args.seconds * 60))
     with SimServer(sim, config, seed=args.seed, referee_script=script) as server:
         print(

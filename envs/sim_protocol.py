@@ -55,8 +55,10 @@ messages: :mod:`host.proto`), so that other teams' software can drive our simula
   ignored (the teleport is done directly). What the simulator cannot do is answered with a
   ``SimulatorResponse`` error and otherwise skipped: robot velocities (``v_x``, ``v_y``,
   ``v_angular`` not 0), ``present = false`` (the robots are fixed by the
-  :class:`~envs.sim_config.SimConfig`), a robot not on the field, ``simulation_speed`` and
-  ``config``. The response goes back only when it holds an error.
+  :class:`~envs.sim_config.SimConfig`), a robot not on the field, a ``simulation_speed``
+  other than 0 (pause), 1 (run) or our extension -n (step n frames while paused;
+  :meth:`SimServer.set_speed <envs.sim_server.SimServer.set_speed>`), and ``config``.
+  The response goes back only when it holds an error.
 
 A datagram that is not a message of its port's type (``"decode"``: not protobuf, or a
 required field missing) or holds a NaN or infinite number (``"value"``) is skipped whole
@@ -130,8 +132,8 @@ ERROR_PRESENT = "TELEPORT_ROBOT_PRESENT"
 ERROR_TEAM = "TELEPORT_ROBOT_TEAM"
 """Error code: a teleport whose robot id names no team."""
 ERROR_SIMULATION_SPEED = "SIMULATION_SPEED"
-"""Error code: ``simulation_speed`` (not supported: the server runs in real time or as
-fast as it can)."""
+"""Error code: a ``simulation_speed`` other than 0 (pause), 1 (run) or -n (step n frames
+while paused)."""
 ERROR_CONFIG = "SIMULATOR_CONFIG"
 """Error code: ``config`` (not supported: the configuration is the server's SimConfig)."""
 
@@ -395,7 +397,9 @@ class SimProtocol:
             return
         control = msg.control
         if control.HasField("simulation_speed"):
-            _error(errors, ERROR_SIMULATION_SPEED, "the simulation speed cannot be changed")
+            problem = self.server.set_speed(float(control.simulation_speed))
+            if problem is not None:
+                _error(errors, ERROR_SIMULATION_SPEED, problem)
         truth = self.server.core.true_state()
         robots: dict[int, tuple[float, float, float]] = {}
         for tp in control.teleport_robot:

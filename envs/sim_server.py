@@ -48,6 +48,12 @@
   :meth:`SimServer.now` (``packet_timestamp`` at each send, ``command_timestamp`` at the
   command's first).
 
+* **ground truth** (optional, ``ServerConfig.truth``): every frame one small JSON datagram
+  of the true ball and robots and the radio's counters (:meth:`SimServer.truth_message`),
+  for the View module (``dragons view``) to draw beside the host's estimates.
+* **pause and step**: ``SimulatorControl.simulation_speed`` 0 pauses, 1 runs, and our
+  extension -n steps n frames while paused (:meth:`SimServer.set_speed`).
+
 Pacing: in real time each frame waits until ``start + frame * 1/60 s`` on a monotonic clock
 (:attr:`SimServer.lag_s`: how far the last frame ended behind that schedule). Order within
 a frame: simulator commands (teleports), radio frames and robot control, the core's step,
@@ -56,6 +62,7 @@ vision out, referee out.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -121,6 +128,8 @@ class ServerConfig:
         referee: where a referee script's messages go (the game controller's multicast
             group by default); used only when the server is given a script.
         referee_resend_frames: frames between sends of the referee command in force.
+        truth: where the ground-truth datagram goes every frame (:meth:`SimServer.
+            truth_message`, for the View module), or None: not sent.
     """
 
     vision: tuple[str, int] = (DEFAULT_VISION_GROUP, DEFAULT_VISION_PORT)
@@ -133,6 +142,7 @@ class ServerConfig:
     sim_control: tuple[str, int] | None = None
     referee: tuple[str, int] = (DEFAULT_REFEREE_GROUP, DEFAULT_REFEREE_PORT)
     referee_resend_frames: int = 6
+    truth: tuple[str, int] | None = None
 
     def __post_init__(self) -> None:
         for name in ("geometry_every", "referee_resend_frames"):
@@ -289,6 +299,10 @@ class SimServer:
         self._referee_last = 0  # frame of the last send
         self.referee_sent = 0
         self.referee_dropped = 0
+        self.paused = False
+        self.pending_steps = 0
+        self.truth_sent = 0
+        self._truth = None
         try:
             self._open_sockets(cfg)
             self.protocol = SimProtocol(self, cfg.control_blue, cfg.control_yellow, cfg.sim_control)
@@ -307,6 +321,8 @@ class SimServer:
         self._vision = sender_socket(
             cfg.vision[0], cfg.multicast_ttl, cfg.multicast_interface, blocking=False
         )
+        if cfg.truth is not None:
+            self._truth = sender_socket(cfg.truth[0], cfg.multicast_ttl, blocking=False)
 
     def reset(self, robot_poses: np.ndarray | None = None, ball: tuple = (0.0, 0.0)) -> None:
         """Start the field anew: robots at ``robot_poses`` ((n, 3), blue first; the
@@ -358,6 +374,74 @@ class SimServer:
             rows[row] = values
         vel = (0.0, 0.0, 0.0) if ball_vel is None else tuple(ball_vel)
         core.place(0, ball=ball, ball_vel=vel, robots=rows or None)
+
+    def set_speed(self, speed: float) -> str | None:
+        """The SSL simulation protocol's ``simulation_speed``: 0 pauses the simulation, 1
+        runs it (in real time when the server does); our extension, a negative value
+        ``-n``, steps ``n`` frames (rounded, 1 to 600) while paused and stays paused. A
+        paused server steps nothing (no vision, no referee script time) but keeps draining
+        its ports and sending the ground truth; on resuming, :attr:`epoch` is set again
+        so that :meth:`now` stays the wall clock. Returns an error text for any other
+        speed (nothing done), else None."""
+        if speed == 0.0:
+            self.paused, self.pending_steps = True, 0
+            return None
+        if speed == 1.0:
+            if self.paused:
+                self.paused, self.pending_steps = False, 0
+                self._anchor()
+            return None
+        if speed < 0.0 and -speed <= 600.0 and round(-speed) >= 1:
+            if not self.paused:
+                return "a negative simulation_speed (steps) only while paused (speed 0)"
+            self.pending_steps += round(-speed)
+            return None
+        return f"simulation_speed {speed!r}: 0 pauses, 1 runs, -n steps n frames while paused"
+
+    def _anchor(self) -> None:
+        """Restart the real-time schedule and the packets' clock from now."""
+        self.epoch = self._clock() - float(self.core.t[0])
+        self._t0 = time.monotonic()
+        self._frame0 = self.frames
+
+    def truth_message(self) -> bytes:
+        """The ground-truth datagram (JSON): ``t`` simulated time, ``frame``, ``paused``,
+        ``ball`` ``[x, y, z, vx, vy]``, ``robots`` ``[[team, id, x, y, yaw, vx, vy,
+        omega], ...]`` (m, rad, s; rounded to 0.1 mm) and ``radio`` ``{"sent", "lost",
+        "corrected", "rejected"}``: frames the radio model carried and lost, frames whose
+        bit errors the robots' ECC corrected, and frames rejected (the server's checks and
+        the robots' decoders)."""
+        core = self.core
+        truth = core.true_state()
+        rows = np.empty((core.n_robots, 8))
+        rows[:, 0] = core.robot_team
+        rows[:, 1] = core.robot_ids
+        rows[:, 2:] = truth.robots[0]
+        queue = core.radio_queue
+        decoders = queue.decoders[0]
+        radio = {
+            "sent": int(queue.radio.sent.sum()),
+            "lost": int(queue.radio.lost.sum()),
+            "corrected": sum(d.corrected for d in decoders),
+            "rejected": sum(d.rejected for d in decoders) + sum(self.radio_rejected.values()),
+        }
+        msg = {
+            "k": "truth",
+            "t": round(float(core.t[0]), 4),
+            "frame": self.frames,
+            "paused": self.paused,
+            "ball": np.round(truth.ball[0, :5], 4).tolist(),
+            "robots": [[int(r[0]), int(r[1]), *r[2:]] for r in np.round(rows, 4).tolist()],
+            "radio": radio,
+        }
+        return json.dumps(msg, separators=(",", ":")).encode()
+
+    def _send_truth(self) -> None:
+        try:
+            self._truth.sendto(self.truth_message(), self.config.truth)
+            self.truth_sent += 1
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            pass
 
     def now(self) -> float:
         """The packets' clock: ``epoch`` plus the simulated time (the wall clock when
@@ -490,6 +574,18 @@ class SimServer:
         protocol = self.protocol
         if protocol.active:
             protocol.drain_sim_control()
+        if self.paused and self.pending_steps == 0:
+            self._drain_radio()  # read and dropped: the field stands still
+            if protocol.active:
+                protocol.drain_robot_control()
+            if self._truth is not None:
+                self._send_truth()
+            if self.realtime:
+                time.sleep(self.core.frame_dt)
+            return
+        stepping = self.paused
+        if stepping:
+            self.pending_steps -= 1
         newest = self._drain_radio()
         control = protocol.drain_robot_control() if protocol.active else {}
         sent = self._sent
@@ -511,6 +607,13 @@ class SimServer:
         self.frames += 1
         if self._referee is not None:
             self._play_referee()
+        if self._truth is not None:
+            self._send_truth()
+        if stepping:
+            self.epoch = self._clock() - float(self.core.t[0])
+            if self.realtime:
+                time.sleep(self.core.frame_dt)
+            return
         if self.realtime:
             due = self._t0 + (self.frames - self._frame0) * self.core.frame_dt
             wait = due - time.monotonic()
@@ -572,7 +675,7 @@ class SimServer:
 
     def close(self) -> None:
         """Close the sockets."""
-        for s in (self._radio, self._vision, self.protocol, self._referee):
+        for s in (self._radio, self._vision, self.protocol, self._referee, self._truth):
             if s is not None:
                 s.close()
 

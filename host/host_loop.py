@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 from host.referee import Strategy
 from host.rserver import Rserver
@@ -23,6 +24,9 @@ from host.soccer import Soccer
 __all__ = ["FrameTimes", "HostLoop"]
 
 FRAME_DT = 1.0 / 60.0
+SPLIT = ("tracker", "soccer", "policy", "encode", "view")
+"""The stages of a frame's time split (``view``: the snapshot published to the View
+module, :mod:`host.view_link`; 0 without one)."""
 
 
 @dataclass
@@ -33,12 +37,13 @@ class FrameTimes:
     soccer: float = 0.0
     policy: float = 0.0
     encode: float = 0.0
+    view: float = 0.0
     frames: int = 0
     late: int = 0
 
     def line(self) -> str:
         n = max(1, self.frames)
-        ms = {k: 1000.0 * getattr(self, k) / n for k in ("tracker", "soccer", "policy", "encode")}
+        ms = {k: 1000.0 * getattr(self, k) / n for k in SPLIT}
         return " ".join(f"{k} {v:.2f}" for k, v in ms.items()) + f" ms/frame, late {self.late}"
 
 
@@ -48,6 +53,10 @@ class HostLoop:
 
     Attributes:
         rserver, soccer: the parts.
+        view: the View module's link (:class:`~host.view_link.ViewLink`), or None: one
+            snapshot datagram a frame out, the operator's control datagrams in.
+        last_split: the last frame's split, s (:data:`SPLIT`; ``view`` of the frame
+            before, which the snapshot reports).
         frames: frames stepped; sent: frames sent to the radio.
         times: the time split since the last log line.
         last_strategy: the strategy of the last frame.
@@ -63,6 +72,8 @@ class HostLoop:
     times: FrameTimes = field(default_factory=FrameTimes)
     last_strategy: Strategy | None = None
     last_commands: list = field(default_factory=list)
+    view: Any = None
+    last_split: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def strategy(self) -> Strategy | None:
         """The referee's strategy for us (None without a referee or before its first
@@ -83,6 +94,9 @@ class HostLoop:
         times.frames += 1
         times.tracker += t1 - t0
         if world is None:
+            if self.view is not None:
+                self.view.publish(self, None)
+                times.view += perf() - t1
             self._maybe_log()
             return False
         ref = self.rserver.referee
@@ -98,6 +112,13 @@ class HostLoop:
         times.policy += self.soccer.timing
         times.soccer += t2 - t1 - self.soccer.timing
         times.encode += t3 - t2
+        policy = self.soccer.timing
+        self.last_split = (t1 - t0, t2 - t1 - policy, policy, t3 - t2, self.last_split[4])
+        if self.view is not None:
+            self.view.publish(self, world)
+            t4 = perf()
+            times.view += t4 - t3
+            self.last_split = (*self.last_split[:4], t4 - t3)
         self._maybe_log()
         return ok
 

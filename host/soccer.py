@@ -363,8 +363,43 @@ class Soccer:
         self._kicked_at: float | None = None
         self._attack_target: tuple | None = None
         self._kicker_id: int | None = None
+        self.skill_names = {
+            "free_kick": "policy" if self.residual is not None else cfg.skills["free_kick"],
+            "attack": cfg.skills["attack"],
+        }
+        self.paths: dict[int, np.ndarray] = {}
         self.timing = 0.0
         self.frames = 0
+
+    # ------------------------------------------------------------------ operator
+
+    def skill_choices(self) -> dict[str, list[str]]:
+        """Role key -> the skills :meth:`set_skill` may give it (``"policy"``: the exported
+        residual, for ``free_kick`` when one was loaded)."""
+        names = sorted(SKILLS)
+        free = names + ["policy"] if self.residual is not None else names
+        return {"free_kick": free, "attack": names}
+
+    def set_skill(self, role: str, name: str) -> None:
+        """Give role key ``role`` (``"free_kick"`` or ``"attack"``) the skill ``name``
+        (:meth:`skill_choices`) from the next frame on; a set piece under way starts its
+        skill anew (its target is drawn again).
+
+        Raises:
+            ValueError: an unknown role key or a skill it may not play.
+        """
+        choices = self.skill_choices()
+        if role not in choices or name not in choices[role]:
+            raise ValueError(f"role {role!r} cannot play {name!r} (choices: {choices})")
+        if self.skill_names[role] == name:
+            return
+        self.skill_names[role] = name
+        if role == "free_kick":
+            self._free_kick = self.residual if name == "policy" else SKILLS[name]()
+            self._receive_point = None
+        else:
+            self._attack = SKILLS[name]()
+            self._attack_target = None
 
     # ------------------------------------------------------------------ geometry
 
@@ -408,6 +443,10 @@ class Soccer:
         aim = goal
         if self.config.plan_paths and len(obstacles) and not segment_is_clear(pos, goal, obstacles):
             aim = self._planned_aim(rid, pos, goal, obstacles)
+        plan = self._plans.get(rid)
+        self.paths[rid] = (
+            (pos.copy(), goal) if aim is goal or plan is None else (pos.copy(), *plan[1][1:])
+        )
         final = 0.0 if aim is goal else min(0.5, max_speed)
         v = go_to(
             world,
@@ -544,6 +583,7 @@ class Soccer:
         cfg = self.config
         self.frames += 1
         self.timing = 0.0
+        self.paths = {}
         raw = cfg.default_strategy if strategy is None else strategy
         ours = [int(r) for r in np.flatnonzero(world.robot_team == self.team_code)]
         ours.sort(key=lambda r: int(world.robot_ids[r]))
@@ -640,7 +680,7 @@ class Soccer:
         return [out[r] for r in ours]
 
     def _kicker_command(self, world: WorldArrays, row: int, receiver: int | None) -> RobotCommand:
-        if self.residual is None:
+        if self._free_kick is not self.residual:
             return self._free_kick(world, row)
         t0 = self._clock()
         cmd = self.residual.command(world, row, receiver)
