@@ -1,0 +1,78 @@
+"""Issue 13 end to end: ``dragons sim --serve``, ``dragons host`` and ``dragons view`` as three
+processes on 127.0.0.1, the page opened in headless Chromium (Debian's package through its
+own chromedriver; .ci/run installs it), and checked from the page's own DOM (``#drawn``:
+what it drew, field coordinates): the robots drawn move as the simulator's ground truth
+does, a click on Halt stops them, Pause and Step drive the simulator, and a screenshot is
+written."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from baselines.view_demo import Stack, browser, browser_missing, drawn, wait_drawn
+
+pytestmark = pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing()))
+
+
+def _by_robot(rows) -> dict:
+    return {(r[0], r[1]): np.array(r[2:4]) for r in rows}
+
+
+def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
+    with Stack(tmp_path, seconds=60.0) as stack:
+        driver = browser(tmp_path / "profile")
+        try:
+            driver.get(stack.url)
+            first = wait_drawn(driver, lambda s: s["truth"] and s["robots"] and s["host_frame"])
+            assert {(0, i) for i in range(3)} <= set(_by_robot(first["robots"]))
+            time.sleep(1.5)
+            second = drawn(driver)
+            est0, est1 = _by_robot(first["robots"]), _by_robot(second["robots"])
+            tru0, tru1 = _by_robot(first["truth"]), _by_robot(second["truth"])
+            ours = [(0, i) for i in range(3)]
+            moved_est = {k: est1[k] - est0[k] for k in ours}
+            moved_tru = {k: tru1[k] - tru0[k] for k in ours}
+            print("drawn moves (tracker):", moved_est, "truth:", moved_tru)
+            assert max(np.hypot(*v) for v in moved_tru.values()) > 0.1  # normal play: they run
+            for k in ours:  # the drawn estimate follows the ground truth
+                assert np.hypot(*(est1[k] - tru1[k])) < 0.2, (k, est1[k], tru1[k])
+                assert np.hypot(*(moved_est[k] - moved_tru[k])) < 0.2, k
+            assert second["strategy"] == "normal_play"
+
+            driver.find_element("id", "halt").click()
+            halted = wait_drawn(driver, lambda s: (s["referee"], s["strategy"]) == ("HALT", "halt"))
+            time.sleep(1.0)  # the robots brake
+            a = _by_robot(drawn(driver)["truth"])
+            time.sleep(0.5)
+            b = _by_robot(drawn(driver)["truth"])
+            still = max(np.hypot(*(b[k] - a[k])) for k in ours)
+            print("after Halt, truth moved in 0.5 s (m):", still, "from", halted["host_frame"])
+            assert still < 0.02
+
+            driver.find_element("id", "sim-pause").click()
+            time.sleep(0.5)
+            f0 = drawn(driver)["sim_frame"]
+            time.sleep(0.5)
+            assert drawn(driver)["sim_frame"] == f0  # paused
+            driver.find_element("id", "sim-step").click()
+            wait_drawn(driver, lambda s: s["sim_frame"] == f0 + 1, timeout=5.0)
+            driver.find_element("id", "sim-run").click()
+            wait_drawn(driver, lambda s: s["sim_frame"] > f0 + 10, timeout=5.0)
+
+            shot = tmp_path / "results" / "view.png"
+            shot.parent.mkdir()
+            driver.save_screenshot(str(shot))
+            assert shot.stat().st_size > 10_000
+            assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+            assert not errors, errors
+            fetched = driver.execute_script(
+                "return performance.getEntriesByType('resource').map(e => e.name)"
+            )
+            print("page resources:", fetched)
+            assert fetched and all(u.startswith(stack.url) for u in fetched)  # no CDN
+        finally:
+            driver.quit()
