@@ -1,0 +1,243 @@
+"""The View module without a browser: the host's snapshot datagram, the control port, the
+view's state from the host and from a recorded log, its operator commands, and the
+simulator's truth, pause and step (real UDP on 127.0.0.1, real protobuf)."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from envs.sim_config import SimConfig
+from envs.sim_server import ServerConfig, SimServer
+from firmware_model.frame import FrameDecoder
+from host.host_loop import HostLoop
+from host.proto.ssl_simulation_control_pb2 import SimulatorCommand, SimulatorResponse
+from host.referee import Strategy
+from host.rserver import Rserver
+from host.soccer import Soccer
+from host.ssl_log import SSLLogWriter
+from host.view_link import ViewLink, decode_snapshot, encode_snapshot, parse_control
+from host.view_server import LogReplay, ViewServer, decode_commands
+from host.world_state import Detection
+
+LOOPBACK = "127.0.0.1"
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind((LOOPBACK, 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Rig:
+    """An in-process SimServer (truth and sim-control ports), a host with a ViewLink and
+    a ViewServer listening to both, over loopback."""
+
+    def __init__(self) -> None:
+        vport, view_port, truth_port = _free_port(), _free_port(), _free_port()
+        self.server = SimServer(
+            SimConfig(n_blue=3, n_yellow=1),
+            ServerConfig(vision=(LOOPBACK, vport), radio=(LOOPBACK, 0),
+                         sim_control=(LOOPBACK, 0), truth=(LOOPBACK, truth_port)),
+            realtime=False,
+        )  # fmt: skip
+        self.rserver = Rserver("blue", vision=(LOOPBACK, vport),
+                               radio=(LOOPBACK, self.server.radio_port),
+                               referee=(LOOPBACK, 0), clock=self.server.now)  # fmt: skip
+        self.link = ViewLink((LOOPBACK, view_port), (LOOPBACK, 0))
+        self.loop = HostLoop(self.rserver, Soccer(), log=None, view=self.link)
+        self.view = ViewServer(
+            host=(LOOPBACK, view_port), truth=(LOOPBACK, truth_port),
+            referee=(LOOPBACK, self.rserver.referee.port),
+            control=(LOOPBACK, self.link.control_port),
+            sim_control=(LOOPBACK, self.server.protocol.ports["sim_control"]),
+        )  # fmt: skip
+
+    def frames(self, n: int) -> None:
+        for _ in range(n):
+            self.server.step()
+            self.loop.step()
+            self.view.poll()
+
+    def close(self) -> None:
+        self.view.close()
+        self.link.close()
+        self.rserver.close()
+        self.server.close()
+
+
+@pytest.fixture
+def rig():
+    r = Rig()
+    yield r
+    r.close()
+
+
+def test_snapshot_round_trip_holds_the_hosts_frame(rig):
+    rig.frames(30)
+    world = rig.rserver.world()
+    snap = decode_snapshot(encode_snapshot(rig.loop, world, rig.link))
+    robots = np.array([r[2:8] for r in snap["robots"]])
+    np.testing.assert_allclose(robots, world.robots, rtol=1e-6, atol=1e-5)
+    ids = np.column_stack((world.robot_team, world.robot_ids)).tolist()
+    assert [r[:2] for r in snap["robots"]] == ids
+    assert snap["frame"] == rig.rserver.radio.last_frame
+    assert set(snap["roles"]) == {"0", "1", "2"}
+    assert snap["skills"] == {"free_kick": "circle_pass", "attack": "dynamic_kick"}
+    assert len(snap["ms"]) == 5 and snap["ms"][0] > 0
+    for rid, pts in snap["paths"].items():  # each path starts at its robot
+        row = int(np.flatnonzero((world.robot_team == 0) & (world.robot_ids == rid))[0])
+        assert np.hypot(*(np.array(pts[0]) - world.robots[row, :2])) < 1e-4
+    with pytest.raises(ValueError, match="magic"):
+        decode_snapshot(b"XXXX" + encode_snapshot(rig.loop, world)[4:])
+    with pytest.raises(ValueError, match="header says"):
+        decode_snapshot(encode_snapshot(rig.loop, world)[:-1])
+
+
+def test_commands_decode_with_the_robots_codec(rig):
+    rig.frames(30)
+    decoded = FrameDecoder().decode(rig.rserver.radio.last_frame)
+    rows = decode_commands(rig.rserver.radio.last_frame)
+    assert [r[0] for r in rows] == [c.robot_id for c in decoded.commands] == [0, 1, 2]
+    for r, c in zip(rows, rig.loop.last_commands, strict=True):
+        assert r[1] == pytest.approx(c.speed / 1000) and r[4] == c.kick_power
+    assert decode_commands(b"\0" * 71) == []
+
+
+def test_control_datagrams_are_validated_and_counted():
+    roles = Soccer().skill_choices()
+    assert parse_control(b'{"skill": {"role": "attack", "name": "circle_pass"}}', roles) == (
+        "attack", "circle_pass")  # fmt: skip
+    for bad, why in ((b"\xff", "JSON"), (b"[1]", "expected"),
+                     (b'{"skill": {"role": "goalie", "name": "dynamic_kick"}}', "unknown role"),
+                     (b'{"skill": {"role": "attack", "name": "policy"}}', "cannot play"),
+                     (b'{"skill": {"role": "attack", "name": "x", "y": 1}}',
+                      "expected")):  # fmt: skip
+        with pytest.raises(ValueError, match=why):
+            parse_control(bad, roles)
+
+
+def test_view_state_and_operator_commands_reach_host_and_sim(rig):
+    rig.frames(20)
+    st = rig.view.state()
+    assert st["host"]["n"] == rig.loop.frames and st["truth"]["frame"] == rig.server.frames
+    assert st["geometry"]["field_length"] == 9000 and st["geometry"]["lines"]
+    assert st["choices"]["attack"]
+    truth = rig.server.core.true_state().robots[0]
+    drawn = np.array([r[2:4] for r in st["host"]["robots"]])
+    assert np.hypot(*(drawn - truth[:, :2]).T).max() < 0.1
+    assert set(st["truth"]["radio"]) == {"sent", "lost", "corrected", "rejected"}
+    assert st["truth"]["radio"]["sent"] > 0
+    json.dumps(st)  # what the page gets is JSON
+
+    assert rig.view.command('{"op": "skill", "role": "attack", "name": "circle_pass"}') is None
+    assert rig.view.command('{"op": "referee", "command": "HALT"}') is None
+    rig.frames(3)
+    assert rig.loop.soccer.skill_names["attack"] == "circle_pass" and rig.link.accepted == 1
+    assert rig.loop.last_strategy is Strategy.HALT
+    assert rig.view.state()["host"]["ref"][0] == "HALT"
+
+    assert rig.view.command('{"op": "place", "ball": [1.0, -0.5]}') is None
+    assert rig.view.command('{"op": "place", "robot": ["yellow", 0, -2.0, 1.0, 0.5]}') is None
+    rig.frames(2)
+    t = rig.server.core.true_state()
+    assert np.allclose(t.ball[0, :2], [1.0, -0.5], atol=0.02)
+    assert np.allclose(t.robots[0, 3, :2], [-2.0, 1.0], atol=0.02)
+
+    for bad in ('{"op": "referee", "command": "GOAL"}', '{"op": "warp"}', "nope",
+                '{"op": "sim", "speed": 3}', '{"op": "place", "ball": [1e999, 0]}',
+                '{"op": "replay", "play": true}'):  # fmt: skip
+        assert rig.view.command(bad) is not None
+    assert rig.view.counters["commands_rejected"] == 6
+
+
+def test_simulator_pause_step_and_run_by_simulation_speed(rig):
+    rig.frames(5)
+    ask = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    ask.settimeout(1.0)
+    port = rig.server.protocol.ports["sim_control"]
+
+    def speed(v: float) -> None:
+        cmd = SimulatorCommand()
+        cmd.control.simulation_speed = v
+        ask.sendto(cmd.SerializeToString(), (LOOPBACK, port))
+
+    try:
+        speed(-1)  # a step while running is refused
+        rig.frames(1)
+        response = SimulatorResponse.FromString(ask.recv(4096))
+        assert [e.code for e in response.errors] == ["SIMULATION_SPEED"]
+        speed(0)
+        rig.frames(1)
+        n, t = rig.server.frames, float(rig.server.core.t[0])
+        rig.frames(10)
+        assert rig.server.frames == n and float(rig.server.core.t[0]) == t
+        assert rig.view.state()["truth"]["paused"] is True  # truth keeps coming
+        speed(-3)
+        rig.frames(10)
+        assert rig.server.frames == n + 3
+        speed(1)
+        rig.frames(10)
+        assert rig.server.frames >= n + 12 and not rig.server.paused
+    finally:
+        ask.close()
+
+
+def _log(path, frames: int = 120) -> None:
+    """A log of a blue robot 0 crossing the field at 1 m/s, yellow 3 standing, 60 Hz."""
+    with SSLLogWriter(path) as w:
+        for k in range(frames):
+            t = 100.0 + k / 60
+            det = Detection(t_capture=t, t_sent=t, ball_xy=np.array([0.5, 0.0]),
+                            blue_ids=np.array([0]), blue_xy=np.array([[-2.0 + k / 60, 1.0]]),
+                            blue_yaw=np.array([0.0]), yellow_ids=np.array([3]),
+                            yellow_xy=np.array([[2.0, -1.0]]), yellow_yaw=np.array([3.0]),
+                            frame_number=k)  # fmt: skip
+            w.write_detection(det, timestamp_ns=round(t * 1e9))
+
+
+def test_view_of_a_recorded_log_plays_seeks_and_changes_speed(tmp_path):
+    path = tmp_path / "game.log"
+    _log(path)
+    replay = LogReplay(path)
+    assert replay.duration == pytest.approx(119 / 60)
+    for _ in range(60):
+        replay.advance(1 / 60)
+    w = replay.world()
+    assert w.robots[0, 0] == pytest.approx(-1.0, abs=0.05) and w.robots[0, 3] > 0.8
+    replay.seek(0.5)
+    assert replay.world().robots[0, 0] == pytest.approx(-1.5, abs=0.05)
+
+    view = ViewServer(log=path)
+    try:
+        assert view.command('{"op": "replay", "seek": 1.0, "speed": 2, "play": false}') is None
+        view.poll(0.5)
+        st = view.state()
+        assert st["replay"]["t"] == pytest.approx(1.0) and not st["replay"]["playing"]
+        robots = {(r[0], r[1]): r[2:4] for r in st["vision"]["robots"]}
+        assert robots[(0, 0)][0] == pytest.approx(-1.0, abs=0.05)
+        assert robots[(1, 3)] == pytest.approx([2.0, -1.0], abs=0.01)
+        view.command('{"op": "replay", "play": true}')
+        view.poll(0.25)  # at speed 2: half a second of the log
+        assert view.state()["replay"]["t"] == pytest.approx(1.5)
+        assert view.command('{"op": "replay", "speed": 50}') is not None
+    finally:
+        view.close()
+
+
+def test_a_view_that_is_absent_costs_the_host_nothing_but_a_drop():
+    """No one listens on the view's port: every snapshot is dropped, none waits."""
+    link = ViewLink((LOOPBACK, _free_port()))
+    try:
+        for _ in range(5):
+            link._send(b"x")
+            time.sleep(0.01)
+        assert link.sent + link.dropped == 5
+    finally:
+        link.close()
