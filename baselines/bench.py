@@ -563,6 +563,7 @@ HOST_EPISODE = 300
 """The most frames of one of the ``host`` section's episodes."""
 
 TARGETS["host_freekick_median_ms"] = TARGETS["host_normal_median_ms"] = 2.0
+TARGETS["host_view_median_ms"] = 2.0
 TARGETS["host_flood_p99_ms"] = 16.7  # a flood must not push a frame past the frame
 HOST_FLOOD = 1000
 """Random datagrams a frame on the host's vision port in the ``host`` section's flood row
@@ -591,7 +592,10 @@ def _host_starts(strategy: str, rng: np.random.Generator) -> tuple[np.ndarray, t
             return poses, (float(ball[0]), float(ball[1]))
 
 
-def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, flood: int = 0) -> dict:
+def _host_frames(
+    strategy: str, policy: object, frames: int, seed: int = 0, flood: int = 0,
+    view: tuple[str, int] | None = None,
+) -> dict:  # fmt: skip
     """Whole :meth:`host.host_loop.HostLoop.step` times of ``frames`` sent host frames of
     six blue robots against six yellow, closed-loop against an in-process
     :class:`envs.sim_server.SimServer` (``realtime=False``, vision and radio over
@@ -602,7 +606,10 @@ def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, floo
     a fresh host (Rserver, Soccer, HostLoop; no referee: the strategy is the Soccer
     module's default) and the field reset (:func:`_host_starts`). ``flood``: that many
     random datagrams (1-200 bytes) sent to the host's vision port before each frame (not
-    timed), as a flood on the field's network would.
+    timed), as a flood on the field's network would. ``view``: the View module's address:
+    the host gets a :class:`host.view_link.ViewLink` to it on every other frame (the
+    frames with it in ``whole``, those without in ``whole_off``: pairs of one run, frame
+    by frame), and ``view`` sums the time its publishing took.
 
     Returns ``whole`` (s per frame, array) and the split sums ``tracker``, ``soccer``,
     ``policy``, ``encode`` (s, over the counted frames), ``policy_frames`` and
@@ -625,9 +632,15 @@ def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, floo
     play = Strategy.FREE_KICK_OURS if free_kick else Strategy.NORMAL_PLAY
     config = SoccerConfig(default_strategy=play)
     rng = np.random.default_rng(seed)
-    split = ("tracker", "soccer", "policy", "encode")
+    split = ("tracker", "soccer", "policy", "encode", "view")
     out: dict = dict.fromkeys(split, 0.0)
     whole: list[float] = []
+    whole_off: list[float] = []
+    link = None
+    if view is not None:
+        from host.view_link import ViewLink
+
+        link = ViewLink(view)
     policy_frames = episodes = 0
     perf = time.perf_counter
     flooder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if flood else None
@@ -650,7 +663,9 @@ def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, floo
                 soccer = Soccer(config, policy=policy if free_kick else None)
                 loop = HostLoop(rserver, soccer, log=None)
                 sent = 0
-                for _ in range(HOST_EPISODE):
+                for i in range(HOST_EPISODE):
+                    on = link is None or i % 2 == 0
+                    loop.view = link if on else None
                     server.step()
                     if flooder is not None:
                         for data in junk:
@@ -665,6 +680,9 @@ def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, floo
                     if free_kick and soccer.strategy is not play:
                         break  # the kick is taken: play goes on
                     if sent <= HOST_SKIP:
+                        continue
+                    if not on:
+                        whole_off.append(dt)
                         continue
                     whole.append(dt)
                     for k in split:
@@ -683,7 +701,11 @@ def _host_frames(strategy: str, policy: object, frames: int, seed: int = 0, floo
         server.close()
         if flooder is not None:
             flooder.close()
-    out.update(whole=np.array(whole), policy_frames=policy_frames, episodes=episodes)
+        if link is not None:
+            out["view_sent"], out["view_dropped"] = link.sent, link.dropped
+            link.close()
+    out.update(whole=np.array(whole), whole_off=np.array(whole_off),
+               policy_frames=policy_frames, episodes=episodes)  # fmt: skip
     return out
 
 
@@ -696,7 +718,9 @@ def bench_host(repeats: int, workdir: Path | None = None) -> list[Row]:
     thread) on the kicker, and normal play (``dynamic_kick`` on the robot nearest the ball,
     the others holding their places). Median, 99th percentile and mean of
     :data:`HOST_FRAMES` x ``repeats`` frames each, and the mean split per frame
-    (``tracker``, ``soccer`` without the policy, ``policy``, ``encode``), in ms."""
+    (``tracker``, ``soccer`` without the policy, ``policy``, ``encode``), in ms; then the
+    frame with the View module attached, paired with the frame without in one run
+    (:func:`_bench_host_view`)."""
     import tempfile
 
     if workdir is None:
@@ -717,29 +741,82 @@ def bench_host(repeats: int, workdir: Path | None = None) -> list[Row]:
     )  # fmt: skip
     for name, play, flood in cases:
         r = _host_frames("normal" if name == "flood" else name, policy, frames, flood=flood)
-        n = len(r["whole"])
-        ms = r["whole"] * 1e3
-        who = f"6 blue robots vs 6 yellow, {n} frames in {r['episodes']} episodes"
-        if name == "freekick":
-            who += f", the policy in {r['policy_frames']} of them"
-        key = f"host_{name}"
-        rows += [
-            (f"{key}_median_ms", float(np.median(ms)), "ms",
-             f"one whole HostLoop.step, median; {play}; {who}"),
-            (f"{key}_p99_ms", float(np.percentile(ms, 99)), "ms", "99th percentile"),
-            (f"{key}_mean_ms", float(ms.mean()), "ms", "mean"),
-        ]  # fmt: skip
-        for part in ("tracker", "soccer", "policy", "encode"):
-            note = {
-                "tracker": "mean per frame: vision drained, tracker updated and predicted",
-                "soccer": "mean per frame: strategy, roles, commands (without the policy)",
-                "policy": "mean per frame: the kicker's command (circle_pass prior, observation, "
-                "inference)",
-                "encode": "mean per frame: the 71-byte frame encoded and sent",
-            }[part]
-            if name != "freekick" and part == "policy":
-                continue
-            rows.append((f"{key}_{part}_ms", 1e3 * r[part] / n, "ms", note))
+        rows += _host_rows(name, play, r)
+    rows += _bench_host_view(frames, Path(workdir))
+    return rows
+
+
+def _bench_host_view(frames: int, workdir: Path) -> list[Row]:
+    """The host frame with the View module attached: ``dragons view`` in its own process
+    receiving the host's state datagrams, a page attached to it over its WebSocket
+    (:func:`baselines.view_demo.page_client`, reading every state message), and NORMAL_PLAY
+    frames that publish to it (every other frame) paired with the frames of the same run
+    that do not (:func:`_host_frames`' ``view``)."""
+    import socket
+
+    from baselines.view_demo import page_client, view_process
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    budget_s = 600.0
+    proc, url = view_process(port, workdir, budget_s)
+    page = page_client(url, budget_s)
+    try:
+        time.sleep(0.5)  # the page connects
+        r = _host_frames("normal", None, frames, view=("127.0.0.1", port))
+    finally:
+        page.terminate()
+        proc.terminate()
+        page.wait(timeout=10)
+        proc.wait(timeout=10)
+    on, off = r["whole"] * 1e3, r["whole_off"] * 1e3
+    n = len(on)
+    who = (f"NORMAL_PLAY, 6 vs 6, {n} frames publishing and {len(off)} not, alternating "
+           f"frame by frame in {r['episodes']} episodes; dragons view in its own process "
+           f"with a page attached over its WebSocket; {r['view_sent']} datagrams sent, "
+           f"{r['view_dropped']} dropped")  # fmt: skip
+    return [
+        ("host_view_median_ms", float(np.median(on)), "ms",
+         f"one whole HostLoop.step with the view attached, median; {who}"),
+        ("host_view_p99_ms", float(np.percentile(on, 99)), "ms", "99th percentile"),
+        ("host_view_off_median_ms", float(np.median(off)), "ms",
+         "the paired frames without the view, median"),
+        ("host_view_off_p99_ms", float(np.percentile(off, 99)), "ms", "99th percentile"),
+        ("host_view_ratio", float(np.median(on) / np.median(off)), "x",
+         "median with the view / median without, same run"),
+        ("host_view_publish_us", 1e6 * r["view"] / n, "us",
+         "mean per frame: control polled, snapshot encoded and sent (the view stage)"),
+    ]  # fmt: skip
+
+
+def _host_rows(name: str, play: str, r: dict) -> list[Row]:
+    """The rows of one ``host`` case."""
+    rows: list[Row] = []
+    n = len(r["whole"])
+    ms = r["whole"] * 1e3
+    who = f"6 blue robots vs 6 yellow, {n} frames in {r['episodes']} episodes"
+    if name == "freekick":
+        who += f", the policy in {r['policy_frames']} of them"
+    key = f"host_{name}"
+    rows += [
+        (f"{key}_median_ms", float(np.median(ms)), "ms",
+         f"one whole HostLoop.step, median; {play}; {who}"),
+        (f"{key}_p99_ms", float(np.percentile(ms, 99)), "ms", "99th percentile"),
+        (f"{key}_mean_ms", float(ms.mean()), "ms", "mean"),
+    ]  # fmt: skip
+    for part in ("tracker", "soccer", "policy", "encode"):
+        note = {
+            "tracker": "mean per frame: vision drained, tracker updated and predicted",
+            "soccer": "mean per frame: strategy, roles, commands (without the policy)",
+            "policy": "mean per frame: the kicker's command (circle_pass prior, observation, "
+            "inference)",
+            "encode": "mean per frame: the 71-byte frame encoded and sent",
+        }[part]
+        if name != "freekick" and part == "policy":
+            continue
+        rows.append((f"{key}_{part}_ms", 1e3 * r[part] / n, "ms", note))
     return rows
 
 

@@ -186,3 +186,63 @@ def screenshot(path: str | Path, settle_s: float = 4.0) -> Path:
                 driver.quit()
                 shutil.rmtree(tmp / "profile", ignore_errors=True)
     return out
+
+
+def _read_page(url: str, seconds: float) -> int:
+    """A page without a browser: a WebSocket client of ``url`` reading (and dropping) every
+    state message for ``seconds``; returns the messages read."""
+    import base64
+
+    host, port = re.match(r"http://([\d.]+):(\d+)/", url).groups()
+    sock = socket.create_connection((host, int(port)))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(f"GET /ws HTTP/1.1\r\nHost: {host}:{port}\r\nUpgrade: websocket\r\n"
+                 f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                 "Sec-WebSocket-Version: 13\r\n\r\n".encode())  # fmt: skip
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        buf += sock.recv(4096)
+    buf = buf.split(b"\r\n\r\n", 1)[1]
+    n = 0
+    deadline = time.monotonic() + seconds
+    sock.settimeout(0.5)
+    while time.monotonic() < deadline:
+        try:
+            data = sock.recv(1 << 16)
+        except TimeoutError:
+            continue
+        if not data:
+            break
+        n += data.count(b"\x81")  # roughly the messages; only a liveness figure
+    sock.close()
+    return n
+
+
+def page_client(url: str, seconds: float) -> subprocess.Popen:
+    """:func:`_read_page` in a process of its own (a page attached, for the bench)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.Popen([sys.executable, "-m", "baselines.view_demo", url, str(seconds)],
+                            env=env, stdout=subprocess.DEVNULL)  # fmt: skip
+
+
+def view_process(host_port: int, workdir: Path, seconds: float) -> tuple[subprocess.Popen, str]:
+    """``dragons view --host 127.0.0.1:host_port --port 0`` and its page's address."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    log = Path(workdir) / "view.log"
+    proc = subprocess.Popen([sys.executable, "-m", "baselines.cli", "view", "--host",
+                             f"{LOOPBACK}:{host_port}", "--port", "0", "--seconds", str(seconds)],
+                            stdout=log.open("w"), stderr=subprocess.STDOUT, env=env)  # fmt: skip
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        match = re.search(r"(http://[\d.]+:\d+/)", log.read_text())
+        if match:
+            return proc, match.group(1)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    raise RuntimeError(f"dragons view did not start: {log.read_text()[-2000:]}")
+
+
+if __name__ == "__main__":
+    print(_read_page(sys.argv[1], float(sys.argv[2])))
