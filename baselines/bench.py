@@ -636,6 +636,7 @@ def _host_frames(
     out: dict = dict.fromkeys(split, 0.0)
     whole: list[float] = []
     whole_off: list[float] = []
+    view_each: list[float] = []
     link = None
     if view is not None:
         from host.view_link import ViewLink
@@ -685,6 +686,7 @@ def _host_frames(
                         whole_off.append(dt)
                         continue
                     whole.append(dt)
+                    view_each.append(loop.last_split[4])
                     for k in split:
                         out[k] += getattr(loop.times, k) - before[k]
                     policy_frames += soccer.timing > 0.0
@@ -705,6 +707,7 @@ def _host_frames(
             out["view_sent"], out["view_dropped"] = link.sent, link.dropped
             link.close()
     out.update(whole=np.array(whole), whole_off=np.array(whole_off),
+               view_each=np.array(view_each),
                policy_frames=policy_frames, episodes=episodes)  # fmt: skip
     return out
 
@@ -786,8 +789,9 @@ def _bench_host_view(frames: int, workdir: Path) -> list[Row]:
         ("host_view_off_p99_ms", float(np.percentile(off, 99)), "ms", "99th percentile"),
         ("host_view_ratio", float(np.median(on) / np.median(off)), "x",
          "median with the view / median without, same run"),
-        ("host_view_publish_us", 1e6 * r["view"] / n, "us",
-         "mean per frame: control polled, snapshot encoded and sent (the view stage)"),
+        ("host_view_publish_median_us", 1e6 * float(np.median(r["view_each"])), "us",
+         "the view stage of a frame, median: control polled, snapshot encoded and sent"),
+        ("host_view_publish_us", 1e6 * r["view"] / n, "us", "the view stage, mean per frame"),
     ]  # fmt: skip
 
 

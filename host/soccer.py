@@ -321,6 +321,10 @@ class Soccer:
     Attributes:
         strategy: this frame's strategy (after a free kick was taken: NORMAL_PLAY).
         roles: row -> role of the last frame.
+        paths: our robot id -> its planned path of the last frame, ``[x0, y0, x1, y1,
+            ...]`` from the robot to its goal (through the ERRT plan's waypoints when it
+            follows one; robots that play a skill have none), for the View module.
+        skill_names: the skill per role key (:meth:`set_skill`).
         timing: seconds spent in the last frame's policy inference.
     """
 
@@ -367,7 +371,7 @@ class Soccer:
             "free_kick": "policy" if self.residual is not None else cfg.skills["free_kick"],
             "attack": cfg.skills["attack"],
         }
-        self.paths: dict[int, np.ndarray] = {}
+        self.paths: dict[int, list[float]] = {}
         self.timing = 0.0
         self.frames = 0
 
@@ -444,8 +448,8 @@ class Soccer:
         if self.config.plan_paths and len(obstacles) and not segment_is_clear(pos, goal, obstacles):
             aim = self._planned_aim(rid, pos, goal, obstacles)
         plan = self._plans.get(rid)
-        self.paths[rid] = (
-            (pos.copy(), goal) if aim is goal or plan is None else (pos.copy(), *plan[1][1:])
+        self.paths[rid] = pos.tolist() + (
+            goal.tolist() if aim is goal or plan is None else plan[1][1:].ravel().tolist()
         )
         final = 0.0 if aim is goal else min(0.5, max_speed)
         v = go_to(

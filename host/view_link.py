@@ -9,7 +9,11 @@ a datagram the socket would block on, or that no one receives, is dropped and co
 without). Once a second, and whenever the host heard new SSL-Vision geometry, it also
 sends a geometry datagram (:func:`geometry_message`).
 
-Snapshot fields (``"k": "host"``; metres, radians, seconds; numbers rounded to 0.1 mm):
+The snapshot is binary where it is large (:func:`encode_snapshot`: float32 rows of the
+ball, robots and path points, the radio frame's bytes) with a short JSON tail for the rest,
+kept from the frame before while it is unchanged: its encoding costs about 10 us, the whole
+view stage about 25 us on this machine. Its fields as :func:`decode_snapshot` gives them
+(metres, radians, seconds):
 
 =============  ==========================================================================
 ``n``          the host's frame number
@@ -21,9 +25,9 @@ Snapshot fields (``"k": "host"``; metres, radians, seconds; numbers rounded to 0
 ``skills``     the Soccer module's skill per role key (``free_kick``, ``attack``)
 ``choices``    the skills each role key may be given (``"policy"``: the exported residual)
 ``paths``      our robot id -> planned path ``[[x, y], ...]`` (from the robot to its goal)
-``frame``      the last 71-byte radio frame sent, hex (the view decodes it with
+``frame``      the last 71-byte radio frame sent (the view decodes it with
                :mod:`firmware_model.frame`: speed, direction, spin, kick, dribble per robot)
-``radio``      ``{"sent", "errors", "seq"}`` of the radio sender
+``radio``      ``[sent, refused, next sequence]`` of the radio sender
 ``strategy``   the Soccer module's strategy
 ``ref``        the referee's state ``{"command", "stage", "counter", "blue", "yellow"}``
                (scores), or null without a referee message
@@ -44,6 +48,8 @@ from __future__ import annotations
 
 import json
 import struct
+import sys
+from array import array
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -93,9 +99,9 @@ def geometry_message(geo: SSL_GeometryData) -> dict:
     }  # fmt: skip
 
 
-HEADER = struct.Struct("<4sIdHHH")
-"""A snapshot's header: magic, frame number, tracker time, robots, path points, JSON
-tail's bytes."""
+HEADER = struct.Struct("<4sIdIIIHHH")
+"""A snapshot's header: magic, frame number, tracker time, the radio sender's frames sent,
+refused and next sequence number, robots, path points, JSON tail's bytes."""
 MAGIC = b"DVW1"
 _BALL, _ROBOT, _POINT, _MS = 6, 9, 3, 5  # float32 values per ball, robot, path point, split
 _FRAME_BYTES = 71
@@ -120,41 +126,59 @@ def encode_snapshot(loop: HostLoop, world: WorldArrays, link: ViewLink | None = 
     soccer, rserver = loop.soccer, loop.rserver
     ids = world.robot_ids
     n = len(ids)
-    rows = np.empty((n, _ROBOT), dtype=np.float32)
+    rows = np.empty((n, _ROBOT), dtype="<f4")
     rows[:, 0] = world.robot_team
     rows[:, 1] = ids
     rows[:, 2:8] = world.robots
     rows[:, 8] = world.robot_visible
-    ball = np.empty(_BALL, dtype=np.float32)
+    ball = np.empty(_BALL, dtype="<f4")
     ball[:5] = world.ball[:5]
     ball[5] = world.ball_visible
     paths = soccer.paths
-    points = np.array(
-        [(k, x, y) for k, p in paths.items() for x, y in p], dtype=np.float32
-    ).reshape(-1, _POINT)
+    trip: list[float] = []
+    for k, p in paths.items():
+        for j in range(0, len(p) - 1, 2):
+            trip += (k, p[j], p[j + 1])
+    points = array("f", trip)
+    if sys.byteorder == "big":
+        points.byteswap()
     ref = rserver.referee
     state = None if ref is None else ref.state
     radio = rserver.radio
+    ctl = None if link is None else (link.accepted, link.rejected)
+    key = (ids.tobytes(), tuple(soccer.roles.items()), soccer.strategy, id(state), ctl,
+           tuple(soccer.skill_names.values()))  # fmt: skip
+    cache = None if link is None else link._tail
+    if cache is not None and cache[0] == key:
+        text = cache[1]
+    else:
+        text = _tail(soccer, rserver, ids, state, ctl)
+        if link is not None:
+            link._tail = (key, text)
+    frame = radio.last_frame.ljust(_FRAME_BYTES, b"\0")[:_FRAME_BYTES]
+    return b"".join((
+        HEADER.pack(MAGIC, loop.frames, world.t, radio.sent, radio.send_errors,
+                    radio.sequence, n, len(points) // _POINT, len(text)),
+        ball.tobytes(), rows.tobytes(), points.tobytes(), frame,
+        np.asarray(loop.last_split, dtype="<f4").tobytes(), text,
+    ))  # fmt: skip
+
+
+def _tail(soccer, rserver, ids, state, ctl) -> bytes:
+    """The snapshot's JSON tail (what changes seldom: a ViewLink keeps the last one)."""
     tail = {
         "team": rserver.team.value,
         "roles": {int(ids[r]): role.value for r, role in soccer.roles.items()},
         "skills": soccer.skill_names,
-        "radio": [radio.sent, radio.send_errors, radio.sequence],
         "strategy": None if soccer.strategy is None else soccer.strategy.value,
         "ref": None
         if state is None
         else [state.command.name, state.stage.name, state.command_counter,
               state.blue.score, state.yellow.score],
     }  # fmt: skip
-    if link is not None:
-        tail["ctl"] = [link.accepted, link.rejected]
-    text = json.dumps(tail, separators=(",", ":")).encode()
-    frame = radio.last_frame.ljust(_FRAME_BYTES, b"\0")[:_FRAME_BYTES]
-    return b"".join((
-        HEADER.pack(MAGIC, loop.frames, world.t, n, len(points), len(text)),
-        ball.tobytes(), rows.tobytes(), points.tobytes(), frame,
-        np.asarray(loop.last_split, dtype=np.float32).tobytes(), text,
-    ))  # fmt: skip
+    if ctl is not None:
+        tail["ctl"] = list(ctl)
+    return json.dumps(tail, separators=(",", ":")).encode()
 
 
 def decode_snapshot(data: bytes) -> dict:
@@ -166,7 +190,7 @@ def decode_snapshot(data: bytes) -> dict:
     """
     if len(data) < HEADER.size:
         raise ValueError(f"{len(data)} bytes, shorter than a snapshot's header")
-    magic, frame_no, t, n, n_points, n_text = HEADER.unpack_from(data)
+    magic, frame_no, t, sent, refused, seq, n, n_points, n_text = HEADER.unpack_from(data)
     if magic != MAGIC:
         raise ValueError(f"magic {magic!r} is not {MAGIC!r}")
     sizes = (_BALL * 4, n * _ROBOT * 4, n_points * _POINT * 4, _FRAME_BYTES, _MS * 4, n_text)
@@ -177,10 +201,10 @@ def decode_snapshot(data: bytes) -> dict:
     for size in sizes:
         parts.append(data[at : at + size])
         at += size
-    ball = np.frombuffer(parts[0], np.float32).astype(np.float64)
-    robots = np.frombuffer(parts[1], np.float32).reshape(n, _ROBOT).astype(np.float64)
-    points = np.frombuffer(parts[2], np.float32).reshape(n_points, _POINT).astype(np.float64)
-    ms = np.frombuffer(parts[4], np.float32) * 1e3
+    ball = np.frombuffer(parts[0], "<f4").astype(np.float64)
+    robots = np.frombuffer(parts[1], "<f4").reshape(n, _ROBOT).astype(np.float64)
+    points = np.frombuffer(parts[2], "<f4").reshape(n_points, _POINT).astype(np.float64)
+    ms = np.frombuffer(parts[4], "<f4") * 1e3
     try:
         tail = json.loads(parts[5].decode("utf-8"))
     except (UnicodeDecodeError, ValueError):
@@ -199,6 +223,7 @@ def decode_snapshot(data: bytes) -> dict:
         "paths": paths,
         "frame": parts[3],
         "ms": ms.tolist(),
+        "radio": [sent, refused, seq],
     }
     out.update(tail)
     return out
@@ -262,6 +287,7 @@ class ViewLink:
         self.last_error: str | None = None
         self._geometry_seen = -1
         self._frames = 0
+        self._tail: tuple | None = None  # (key, JSON tail) of the last snapshot
 
     def _send(self, data: bytes) -> bool:
         try:
