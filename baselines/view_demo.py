@@ -166,7 +166,7 @@ def wait_drawn(driver, test, timeout: float = 20.0) -> dict:
     raise TimeoutError(f"the page never drew what was waited for; last: {state}")
 
 
-def screenshot(path: str | Path, settle_s: float = 4.0) -> Path:
+def screenshot(path: str | Path, settle_s: float = 2.5) -> Path:
     """Run the stack, open the page, let play run ``settle_s`` and write its screenshot."""
     why = browser_missing()
     if why is not None:
@@ -175,7 +175,7 @@ def screenshot(path: str | Path, settle_s: float = 4.0) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="dragons_view_") as tmp:
         tmp = Path(tmp)
-        with Stack(tmp, seconds=30.0) as stack:
+        with Stack(tmp, seconds=30.0, blue=6, yellow=6) as stack:
             driver = browser(tmp / "profile")
             try:
                 driver.get(stack.url)

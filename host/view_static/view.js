@@ -151,6 +151,8 @@ function drawRobot(r, radius, filled, label) {
       fctx.fillText(label, px(x), py(y) - R - 4);
     }
   } else {
+    fctx.beginPath();
+    fctx.arc(px(x), py(y), R + 3, 0, 2 * Math.PI);
     fctx.setLineDash([3, 3]);
     fctx.strokeStyle = "#fff";
     fctx.lineWidth = 1.2;
@@ -312,11 +314,15 @@ function draw() {
   }
   if (st.host) {
     for (const [id, pts] of Object.entries(st.host.paths)) {
-      fctx.strokeStyle = "rgba(255,255,255,0.6)";
-      fctx.lineWidth = 1;
+      fctx.strokeStyle = "rgba(180,255,180,0.85)";
+      fctx.lineWidth = 1.5;
+      fctx.setLineDash([6, 4]);
       fctx.beginPath();
       pts.forEach(([x, y], i) => (i ? fctx.lineTo(px(x), py(y)) : fctx.moveTo(px(x), py(y))));
       fctx.stroke();
+      fctx.setLineDash([]);
+      const [gx, gy] = pts[pts.length - 1];
+      fctx.strokeRect(px(gx) - 3, py(gy) - 3, 6, 6);
     }
     drawn.strategy = st.host.strategy;
     drawn.referee = st.host.ref ? st.host.ref[0] : null;

@@ -1,7 +1,7 @@
 """The host installs alone: a fresh virtual environment with the package's base install
 (numpy, protobuf, onnxruntime; no MuJoCo, torch, SB3, gymnasium) imports every host module,
 runs an exported policy with onnxruntime, replays a recorded SSL log through the host's
-tracker, runs ``dragons host`` on that log with the policy (71-byte radio frames out), and
+tracker, serves the View module's page from the installed package data, runs ``dragons host`` on that log with the policy (71-byte radio frames out), and
 its ``dragons`` lists every command and names the extra a simulator or training command
 needs.
 
@@ -49,6 +49,24 @@ with SSLLogReader(sys.argv[3]) as log:
     for _, det in log.detections():
         tracker.update(det)
         n += 1
+import asyncio
+from host.view_server import ViewServer
+
+async def page():  # the View module's page served from the installed package data
+    view = ViewServer(log=sys.argv[3], http=("127.0.0.1", 0))
+    await view.start()
+    got = {{}}
+    for name in ("/", "/view.js", "/view.css"):
+        r, w = await asyncio.open_connection("127.0.0.1", view.port)
+        w.write(f"GET {{name}} HTTP/1.1\r\nHost: here\r\n\r\n".encode())
+        reply = await r.read()
+        got[name] = [reply.split(b"\r\n", 1)[0].decode(), len(reply)]
+        w.close()
+    view._server.close()
+    view.close()
+    return got
+
+pages = asyncio.run(page())
 missing = []
 for mod in ("mujoco", "torch", "gymnasium", "stable_baselines3"):
     try:
@@ -62,6 +80,7 @@ print(json.dumps({{
     "missing": missing,
     "actions": actions.tolist(),
     "frames": n,
+    "pages": pages,
 }}))
 """
 
@@ -130,6 +149,8 @@ def test_the_host_installs_and_runs_without_the_simulator_or_trainer(tmp_path):
     assert res["loaded"] == [] and "host.policy_runtime" in res["modules"]
     assert set(res["missing"]) == {"mujoco", "torch", "gymnasium", "stable_baselines3"}
     assert res["frames"] == 30
+    for name, (status, size) in res["pages"].items():  # the view's page ships in the package
+        assert status == "HTTP/1.1 200 OK" and size > 500, (name, status, size)
     from host.policy_runtime import load_exported
 
     want = load_exported(export).act(obs)  # this venv's onnxruntime: the same numbers
