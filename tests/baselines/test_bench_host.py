@@ -1,7 +1,8 @@
 """``dragons bench --only host``: one whole host frame for six robots of ours against six,
 our free kick with the exported policy and normal play, closed-loop against the simulator
-over loopback. A few dozen frames; the figures are only checked to be positive finite
-numbers whose split adds up to about the whole (no timing assertions)."""
+over loopback, and normal play with ``dragons view`` and a page attached, paired frame by
+frame with the frames without it. A few dozen frames; the figures are only checked to be
+positive finite numbers whose split adds up to about the whole (no timing assertions)."""
 
 from __future__ import annotations
 
@@ -50,5 +51,15 @@ def test_host_section_through_the_cli(quick, tmp_path, capsys) -> None:
     assert "FREE_KICK_OURS" in note and "6 blue robots" in note and "onnx, 1 thread" in note
     assert "NORMAL_PLAY" in by_key["host_normal_median_ms"]["note"]
     assert "24 frames" in note
+    view = ("median", "p99", "off_median", "off_p99")  # the view attached, paired without
+    for k in [f"host_view_{v}_ms" for v in view] + ["host_view_ratio", "host_view_publish_us",
+                                                     "host_view_publish_median_us"]:  # fmt: skip
+        assert k in printed and math.isfinite(data[k]) and data[k] > 0, k
+    assert data["host_view_ratio"] == pytest.approx(
+        data["host_view_median_ms"] / data["host_view_off_median_ms"]
+    )
+    view_note = by_key["host_view_median_ms"]["note"]
+    assert "24 frames publishing" in view_note and "a page attached" in view_note
+    assert " 0 datagrams sent" not in view_note
     left = [p.name for p in tmp_path.iterdir() if p.name.startswith("dragons_bench_host_")]
     assert left == []  # the export folder is removed

@@ -1,9 +1,9 @@
 """The host installs alone: a fresh virtual environment with the package's base install
 (numpy, protobuf, onnxruntime; no MuJoCo, torch, SB3, gymnasium) imports every host module,
 runs an exported policy with onnxruntime, replays a recorded SSL log through the host's
-tracker, serves the View module's page from the installed package data, runs ``dragons host`` on that log with the policy (71-byte radio frames out), and
-its ``dragons`` lists every command and names the extra a simulator or training command
-needs.
+tracker, serves the View module's page from the installed package data, runs ``dragons
+host`` on that log with the policy (71-byte radio frames out), and its ``dragons`` lists
+every command and names the extra a simulator or training command needs.
 
 Slow-ish (a venv and a pip install from the package index or its cache, ~15-60 s), so one
 test does it all. Everything it writes lies under ``tmp_path``: the package is copied there
