@@ -211,6 +211,11 @@ def decode_snapshot(data: bytes) -> dict:
         raise ValueError("the JSON tail is not JSON") from None
     if not isinstance(tail, dict):
         raise ValueError("the JSON tail is not an object")
+    kinds = {"team": str, "roles": dict, "skills": dict, "strategy": (str, type(None)),
+             "ref": (list, type(None))}  # fmt: skip
+    for key, kind in kinds.items():
+        if not isinstance(tail.get(key), kind):
+            raise ValueError(f"the JSON tail's {key!r} is missing or of the wrong type")
     paths: dict[int, list] = {}
     for rid, x, y in points.tolist():
         paths.setdefault(int(rid), []).append([x, y])

@@ -67,7 +67,15 @@ from host.view_link import decode_snapshot, geometry_message, world_rows_json
 from host.vision_io import MAX_DATAGRAM, VisionReceiver, checked_frame_to_detection, parse_wrapper
 from host.websocket import ProtocolError, WebSocket, handshake_response
 
-__all__ = ["DEFAULT_PORT", "STATIC", "LogReplay", "ViewServer", "decode_commands"]
+__all__ = [
+    "DEFAULT_PORT",
+    "STATIC",
+    "LogReplay",
+    "ViewServer",
+    "check_geometry",
+    "check_truth",
+    "decode_commands",
+]
 
 DEFAULT_PORT = 8080
 """The page's port unless told."""
@@ -102,6 +110,65 @@ def decode_commands(frame: bytes) -> list[list]:
         out.append([c.robot_id, c.speed / 1000.0, c.direction * 2.0 * math.pi / 512.0,
                     spin, c.kick_power, c.kick_mode, c.dribble])  # fmt: skip
     return out
+
+
+def _numbers(values, n: int, what: str) -> None:
+    if not isinstance(values, list) or len(values) != n:
+        raise ValueError(f"{what}: not a list of {n}")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{what}: {v!r} is not a finite number")
+
+
+def check_truth(msg: object) -> dict:
+    """A ground-truth message (:meth:`envs.sim_server.SimServer.truth_message`) checked
+    field by field before the page draws it.
+
+    Raises:
+        ValueError: a field missing or of the wrong shape (the one-line reason).
+    """
+    if not isinstance(msg, dict) or msg.get("k") != "truth":
+        raise ValueError("not a truth message")
+    _numbers([msg.get("t"), msg.get("frame")], 2, "t, frame")
+    _numbers(msg.get("ball"), 5, "ball")
+    robots = msg.get("robots")
+    if not isinstance(robots, list) or len(robots) > 32:
+        raise ValueError("robots: not a list of at most 32")
+    for r in robots:
+        _numbers(r, 8, "robot")
+    radio = msg.get("radio")
+    if not isinstance(radio, dict):
+        raise ValueError("radio: not an object")
+    _numbers([radio.get(k) for k in ("sent", "lost", "corrected", "rejected")], 4, "radio")
+    if not isinstance(msg.get("paused"), bool):
+        raise ValueError("paused: not a boolean")
+    return msg
+
+
+def check_geometry(msg: object) -> dict:
+    """A geometry message (:func:`host.view_link.geometry_message`) checked before the page
+    draws it (sizes positive, lines and arcs of numbers).
+
+    Raises:
+        ValueError: a field missing or of the wrong shape.
+    """
+    if not isinstance(msg, dict) or msg.get("k") != "geometry":
+        raise ValueError("not a geometry message")
+    sizes = [msg.get(k) for k in ("field_length", "field_width", "goal_width", "goal_depth",
+                                  "boundary_width", "center_circle_radius", "ball_radius",
+                                  "robot_radius")]  # fmt: skip
+    _numbers(sizes, 8, "sizes")
+    if not all(0 <= v <= 1e5 for v in sizes) or min(sizes[:2]) <= 0:
+        raise ValueError(f"sizes {sizes} out of range (mm)")
+    for key, n in (("lines", 5), ("arcs", 6)):
+        items = msg.get(key)
+        if not isinstance(items, list) or len(items) > 64:
+            raise ValueError(f"{key}: not a list of at most 64")
+        for item in items:
+            if not isinstance(item, list) or len(item) != n + 1 or not isinstance(item[0], str):
+                raise ValueError(f"{key}: {item!r} is not [name, {n} numbers]")
+            _numbers(item[1:], n, key)
+    return msg
 
 
 def _static_dir() -> Path:
@@ -291,10 +358,11 @@ class ViewServer:
                 try:
                     if data[:1] == b"{":
                         msg = json.loads(data)
-                        if msg.get("k") != "geometry":
-                            raise ValueError("not a geometry message")
-                        self.choices = msg.pop("choices", self.choices)
-                        self.geometry = msg
+                        choices = msg.pop("choices", None) if isinstance(msg, dict) else None
+                        self.geometry = check_geometry(msg)
+                        if isinstance(choices, dict):
+                            self.choices = {str(k): [str(x) for x in v] for k, v in
+                                            choices.items() if isinstance(v, list)}  # fmt: skip
                         continue
                     snap = decode_snapshot(data)
                 except (ValueError, AttributeError) as exc:
@@ -307,9 +375,7 @@ class ViewServer:
             for data in self._drain(e.truth):
                 self.counters["truth_datagrams"] += 1
                 try:
-                    msg = json.loads(data)
-                    if not isinstance(msg, dict) or msg.get("k") != "truth":
-                        raise ValueError("not a truth message")
+                    msg = check_truth(json.loads(data))
                 except ValueError as exc:
                     self.counters["truth_rejected"] += 1
                     self.last_error = f"truth datagram: {exc}"

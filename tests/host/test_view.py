@@ -157,6 +157,53 @@ def test_view_state_and_operator_commands_reach_host_and_sim(rig):
     assert rig.view.counters["commands_rejected"] == 6
 
 
+def test_bad_datagrams_to_the_view_are_counted_and_skipped(rig):
+    rig.frames(3)
+    good = rig.view.state()
+    send = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        bad_truth = [b"nope", b"[]", json.dumps({"k": "truth", "t": 1, "frame": 2}).encode(),
+                     json.dumps({**good["truth"], "ball": [0, 0, "x", 0, 0]}).encode()]  # fmt: skip
+        for data in bad_truth:
+            send.sendto(data, (LOOPBACK, rig.view.ports["truth"]))
+        bad_host = [b"", b"DVW1" + b"\0" * 40, b'{"k": "geometry"}', b"{[",
+                    json.dumps({**good["geometry"], "field_length": -1}).encode()]  # fmt: skip
+        for data in bad_host:
+            send.sendto(data, (LOOPBACK, rig.view.ports["host"]))
+        time.sleep(0.05)
+        rig.view.poll()
+    finally:
+        send.close()
+    c = rig.view.counters
+    assert c["truth_rejected"] == len(bad_truth) and c["host_rejected"] == len(bad_host)
+    st = rig.view.state()
+    assert st["truth"] == good["truth"] and st["geometry"] == good["geometry"]
+
+
+def test_view_of_ssl_vision_alone_tracks_the_simulator():
+    vport = _free_port()
+    server = SimServer(SimConfig(n_blue=2, n_yellow=2),
+                       ServerConfig(vision=(LOOPBACK, vport), radio=(LOOPBACK, 0)),
+                       realtime=False, clock=time.time)  # fmt: skip
+    view = ViewServer(vision=(LOOPBACK, vport))
+    try:
+        server.teleport(ball=(1.0, 0.5), ball_vel=(1.0, 0.0))
+        for _ in range(30):
+            server.step()
+            view.poll()
+        st = view.state()
+        truth = server.core.true_state()
+        robots = {(r[0], r[1]): r[2:4] for r in st["vision"]["robots"]}
+        assert len(robots) == 4
+        for row, (t, i) in enumerate(zip(server.core.robot_team, server.core.robot_ids,
+                                         strict=True)):  # fmt: skip
+            assert np.hypot(*(np.array(robots[(int(t), int(i))]) - truth.robots[0, row, :2])) < 0.05
+        assert st["geometry"]["lines"] and not st["geometry"].get("default")
+    finally:
+        view.close()
+        server.close()
+
+
 def test_simulator_pause_step_and_run_by_simulation_speed(rig):
     rig.frames(5)
     ask = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
