@@ -2,7 +2,9 @@
 
 :meth:`HostLoop.step` is one frame: drain vision and referee and update the tracker
 (``tracker``), the strategy, roles and commands (``soccer``, of which ``policy`` is the
-residual policy's inference), the team's 71-byte frame built and sent (``encode``).
+residual policy's inference), the team's 71-byte frame built and sent (``encode``), and,
+with a View module attached (:attr:`HostLoop.view`), its control datagrams read and one
+state datagram sent (``view``; :mod:`host.view_link`).
 :meth:`HostLoop.run` paces frames at 60 Hz on the monotonic clock (a frame that ends late
 starts the next at once; the schedule is not caught up) and, every ``log_every`` frames,
 prints one line: the mean time split per frame in ms and the malformed datagram counts.

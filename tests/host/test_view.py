@@ -288,3 +288,35 @@ def test_a_view_that_is_absent_costs_the_host_nothing_but_a_drop():
         assert link.sent + link.dropped == 5
     finally:
         link.close()
+
+
+@pytest.mark.parametrize(
+    "argv, shown",
+    [
+        (["view"], "dragons view: error: give a source: --host, --sim, --truth or --log"),
+        (["view", "--log", "/nope/game.log"], "dragons view: error:"),
+        (["view", "--host", "127.0.0.1:99999"], "--host"),
+        (["view", "--host", "127.0.0.1:0", "--port", "70000"], "--port: 70000"),
+        (["host", "--team", "blue", "--control", "127.0.0.1:0", "--no-referee",
+          "--vision", "127.0.0.1:0", "--seconds", "0.01"], "--control needs --view"),
+    ],
+)  # fmt: skip
+def test_bad_view_arguments_are_one_line(argv, shown, capsys):
+    from baselines.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and shown in err[0], err
+
+
+def test_view_of_a_log_file_that_is_not_one(tmp_path, capsys):
+    from baselines.cli import main
+
+    bad = tmp_path / "bad.log"
+    bad.write_bytes(b"not a log")
+    assert main(["view", "--log", str(bad)]) == 2
+    assert "not an SSL log file" in capsys.readouterr().err
