@@ -165,6 +165,17 @@ function drawRobot(r, radius, filled, label) {
 
 function fmt(v, d = 2) { return (v === null || v === undefined) ? "–" : Number(v).toFixed(d); }
 
+// the skill a role plays now (the Soccer module's: the kicker plays its strategy's skill,
+// the others move to their role's place along the planned paths)
+function skillOf(host, role) {
+  if (role === "–") return host.strategy === "halt" ? "halt" : "–";
+  if (role === "kicker") {
+    return host.strategy === "free_kick_ours" ? host.skills.free_kick : host.skills.attack;
+  }
+  if (role === "receiver") return "receive";
+  return "go to place";
+}
+
 function panels(st) {
   const host = st.host;
   const ref = host && host.ref;
@@ -204,8 +215,9 @@ function panels(st) {
     for (const c of host.commands) {
       const [id, speed, dir, spin, kick, mode, dribble] = c;
       const role = host.roles[String(id)] || "–";
+      const skill = skillOf(host, role);
       const kickText = kick ? `${kick} (${mode & 2 ? "chip" : "straight"}${mode & 1 ? ", forced" : ""}${mode & 4 ? "" : ", unarmed"})` : "0";
-      rows.push(`<tr><td>${host.team} ${id}</td><td>${role}</td><td>${fmt(speed)}</td><td>${fmt(dir * 180 / Math.PI, 0)}</td><td>${fmt(spin)}</td><td>${kickText}</td><td>${dribble}</td></tr>`);
+      rows.push(`<tr><td>${host.team} ${id}</td><td>${role}</td><td>${skill}</td><td>${fmt(speed)}</td><td>${fmt(dir * 180 / Math.PI, 0)}</td><td>${fmt(spin)}</td><td>${kickText}</td><td>${dribble}</td></tr>`);
     }
   }
   tbody.innerHTML = rows.join("");

@@ -4,7 +4,10 @@ simulator's truth, pause and step (real UDP on 127.0.0.1, real protobuf)."""
 
 from __future__ import annotations
 
+import asyncio
+import base64
 import json
+import os
 import socket
 import time
 
@@ -320,3 +323,45 @@ def test_view_of_a_log_file_that_is_not_one(tmp_path, capsys):
     bad.write_bytes(b"not a log")
     assert main(["view", "--log", str(bad)]) == 2
     assert "not an SSL log file" in capsys.readouterr().err
+
+
+def test_a_page_that_does_not_read_gets_frames_dropped_never_queued(tmp_path):
+    """A page that stops reading: once its connection's kernel buffers are full, every
+    frame for it is dropped (counted) and the view's buffer for it never holds more than
+    the one frame it was writing; the view's ticks go on."""
+    path = tmp_path / "game.log"
+    _log(path)
+
+    async def go():
+        view = ViewServer(log=path, http=(LOOPBACK, 0))
+        serving = asyncio.create_task(view.serve(2.5))
+        while view.port is None:
+            await asyncio.sleep(0.01)
+        loop = asyncio.get_running_loop()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 2048)
+        sock.setblocking(False)
+        await loop.sock_connect(sock, (LOOPBACK, view.port))
+        await loop.sock_sendall(sock, (
+            f"GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+            f"Sec-WebSocket-Key: {base64.b64encode(os.urandom(16)).decode()}\r\n"
+            "Sec-WebSocket-Version: 13\r\n\r\n").encode())  # fmt: skip
+        while not view.clients:
+            await asyncio.sleep(0.01)
+        (ws,) = view.clients
+        ws.writer.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
+        biggest, ticks0 = 0, view.counters["ticks"]
+        size = len(json.dumps(view.state(), separators=(",", ":"))) + 16
+        while view.counters["ws_dropped"] < 30 and view.counters["ticks"] - ticks0 < 200:
+            await asyncio.sleep(1 / 60)
+            biggest = max(biggest, ws.writer.transport.get_write_buffer_size())
+        counters = dict(view.counters)
+        sock.close()
+        await serving
+        return counters, biggest, size, view.counters["ticks"] - ticks0
+
+    counters, biggest, size, ticks = asyncio.run(go())
+    print("slow page:", counters, "largest buffer", biggest, "message", size, "ticks", ticks)
+    assert counters["ws_dropped"] >= 30
+    assert biggest <= 2 * size  # the frame being written, never a queue of them
+    assert ticks >= 100  # 60 Hz ticks went on (2.5 s served)
