@@ -271,7 +271,10 @@ function plot(st) {
     history.push(host.ms);
     if (history.length > 600) history.shift();
   }
-  const W = budget.width, H = budget.height, top = 4; // ms at the top of the plot
+  const totals = history.map((ms) => ms.reduce((a, b) => a + b, 0));
+  // ms at the top of the plot: 4, or more when frames took longer (at most 20)
+  const top = Math.min(20, Math.max(4, 1.1 * Math.max(0, ...totals)));
+  const W = budget.width, H = budget.height;
   bctx.fillStyle = "#111";
   bctx.fillRect(0, 0, W, H);
   const colours = ["#4e79a7", "#f28e2b", "#e15759", "#76b7b2", "#edc948"];
@@ -293,8 +296,8 @@ function plot(st) {
   bctx.font = "11px sans-serif";
   names.forEach((n, j) => { bctx.fillStyle = colours[j]; bctx.fillText(n, 8 + j * 70, 12); });
   bctx.fillStyle = "#f55";
-  bctx.fillText("2 ms budget", W - 80, H - (2 / top) * H - 4);
-  const last = history.slice(-60).map((ms) => ms.reduce((a, b) => a + b, 0)).sort((a, b) => a - b);
+  bctx.fillText(`2 ms budget (top ${top.toFixed(1)} ms)`, W - 160, H - (2 / top) * H - 4);
+  const last = totals.slice(-60).sort((a, b) => a - b);
   if (last.length) {
     bctx.fillStyle = "#ddd";
     bctx.fillText(`median of the last ${last.length} frames: ${last[last.length >> 1].toFixed(2)} ms`, W - 300, 12);
