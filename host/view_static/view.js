@@ -323,6 +323,7 @@ function draw() {
       drawRobot(r, radius, false);
       drawn.truth.push([r[0], r[1], r[2], r[3]]);
     }
+    drawn.truth_ball = [truth.ball[0], truth.ball[1]];
     fctx.beginPath();
     fctx.arc(px(truth.ball[0]), py(truth.ball[1]), 5, 0, 2 * Math.PI);
     fctx.strokeStyle = "#fff"; fctx.setLineDash([2, 2]); fctx.stroke(); fctx.setLineDash([]);

@@ -2,8 +2,8 @@
 processes on 127.0.0.1, the page opened in headless Chromium (Debian's package through its
 own chromedriver; .ci/run installs it), and checked from the page's own DOM (``#drawn``:
 what it drew, field coordinates): the robots drawn move as the simulator's ground truth
-does, a click on Halt stops them, Pause and Step drive the simulator, and a screenshot is
-written."""
+does, a click on Halt stops them, Pause and Step drive the simulator, a click on the field
+places the ball there, and a screenshot is written."""
 
 from __future__ import annotations
 
@@ -13,6 +13,10 @@ import numpy as np
 import pytest
 
 from baselines.view_demo import Stack, browser, browser_missing, drawn, wait_drawn
+
+if browser_missing() is None:
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.support.ui import Select
 
 pytestmark = pytest.mark.skipif(browser_missing() is not None, reason=str(browser_missing()))
 
@@ -61,6 +65,21 @@ def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
             wait_drawn(driver, lambda s: s["sim_frame"] == f0 + 1, timeout=5.0)
             driver.find_element("id", "sim-run").click()
             wait_drawn(driver, lambda s: s["sim_frame"] > f0 + 10, timeout=5.0)
+
+            # place the ball with a click on the field (robots halted: it stays there)
+            Select(driver.find_element("id", "place")).select_by_value("ball")
+            canvas = driver.find_element("id", "field")
+            dx, dy = driver.execute_script(
+                "const r = arguments[0].getBoundingClientRect(), k = r.width / arguments[0].width;"
+                "return [(px(1.5) - arguments[0].width / 2) * k,"
+                "        (py(-1.0) - arguments[0].height / 2) * k];", canvas)  # fmt: skip
+            ActionChains(driver).move_to_element_with_offset(canvas, dx, dy).click().perform()
+
+            def near(xy, tol):
+                return np.hypot(xy[0] - 1.5, xy[1] + 1.0) < tol
+
+            wait_drawn(driver, lambda s: near(s["truth_ball"], 0.05) and near(s["ball"], 0.1),
+                       timeout=5.0)  # fmt: skip
 
             shot = tmp_path / "results" / "view.png"
             shot.parent.mkdir()
