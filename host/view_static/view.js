@@ -341,6 +341,7 @@ function draw() {
       fctx.strokeRect(px(gx) - 3, py(gy) - 3, 6, 6);
     }
     drawn.strategy = st.host.strategy;
+    drawn.skills = st.host.skills;
     drawn.referee = st.host.ref ? st.host.ref[0] : null;
   }
   if (est) {

@@ -2,8 +2,9 @@
 processes on 127.0.0.1, the page opened in headless Chromium (Debian's package through its
 own chromedriver; .ci/run installs it), and checked from the page's own DOM (``#drawn``:
 what it drew, field coordinates): the robots drawn move as the simulator's ground truth
-does, a click on Halt stops them, Pause and Step drive the simulator, a click on the field
-places the ball there, and a screenshot is written."""
+does, a skill chosen on the page is the host's, a click on Halt stops them, Pause and Step
+drive the simulator, a click on the field places the ball there, and a screenshot is
+written."""
 
 from __future__ import annotations
 
@@ -45,6 +46,11 @@ def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
                 assert np.hypot(*(est1[k] - tru1[k])) < 0.2, (k, est1[k], tru1[k])
                 assert np.hypot(*(moved_est[k] - moved_tru[k])) < 0.2, k
             assert second["strategy"] == "normal_play"
+
+            # the skill per role, from the page to the host's control port and back
+            wait_drawn(driver, lambda s: driver.find_elements("id", "skill-attack"))
+            Select(driver.find_element("id", "skill-attack")).select_by_value("circle_pass")
+            wait_drawn(driver, lambda s: s["skills"]["attack"] == "circle_pass", timeout=5.0)
 
             driver.find_element("id", "halt").click()
             halted = wait_drawn(driver, lambda s: (s["referee"], s["strategy"]) == ("HALT", "halt"))
