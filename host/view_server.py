@@ -350,7 +350,8 @@ class ViewServer:
         return out
 
     def poll(self, dt: float = TICK_S) -> None:
-        """Read every source once (a tick)."""
+        """Read every source once (a tick); ``dt``: wall seconds since the last tick (the
+        log replay's timeline advances by it times its speed)."""
         e = self.ends
         if e.host is not None:
             for data in self._drain(e.host):
@@ -599,11 +600,13 @@ class ViewServer:
         if ready is not None:
             ready(self)
         loop = asyncio.get_running_loop()
-        start = loop.time()
+        start = last = loop.time()
         n = 0
         try:
             while seconds is None or loop.time() - start < seconds:
-                self.poll(TICK_S)
+                now = loop.time()
+                self.poll(now - last if n else 0.0)  # the log's timeline runs on the wall clock
+                last = now
                 self.broadcast()
                 n += 1
                 await asyncio.sleep(max(0.0, start + n * TICK_S - loop.time()))

@@ -317,6 +317,7 @@ function draw() {
   const truth = st.truth;
   const est = st.host || st.vision;
   const drawn = { n: ++drawnCount, robots: [], truth: [], ball: null, strategy: null, referee: null,
+                  replay: st.replay || null,
                   sim_frame: truth ? truth.frame : null, host_frame: st.host ? st.host.n : null };
   if (truth) {
     for (const r of truth.robots) {

@@ -101,3 +101,62 @@ def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
             assert fetched and all(u.startswith(stack.url) for u in fetched)  # no CDN
         finally:
             driver.quit()
+
+
+def test_page_replays_a_log_with_its_timeline(tmp_path):
+    """``dragons view --log``: the page's timeline plays, pauses, seeks and changes speed; the
+    robot drawn stands where the log had it at the timeline's time."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    from baselines.view_demo import ROOT
+    from tests.host.test_view import _log
+
+    log = tmp_path / "game.log"
+    _log(log, frames=600)  # blue 0 at x = -2 + t, 10 s
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = (tmp_path / "view.log").open("w")
+    proc = subprocess.Popen([sys.executable, "-m", "baselines.cli", "view", "--log", str(log),
+                             "--port", "0", "--seconds", "40"], stdout=out,
+                            stderr=subprocess.STDOUT, env=env)  # fmt: skip
+    driver = None
+    try:
+        deadline = time.monotonic() + 20
+        while not (m := re.search(r"(http://[\d.]+:\d+/)", (tmp_path / "view.log").read_text())):
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        driver = browser(tmp_path / "profile")
+        driver.get(m.group(1))
+        first = wait_drawn(driver, lambda s: s["replay"] and s["robots"])
+        assert driver.find_element("id", "replay").is_displayed()
+        driver.find_element("id", "replay-play").click()  # pause
+        paused = wait_drawn(driver, lambda s: not s["replay"]["playing"])
+        time.sleep(0.3)
+        assert drawn(driver)["replay"]["t"] == paused["replay"]["t"]  # the timeline stands
+        assert paused["replay"]["t"] >= first["replay"]["t"]
+
+        driver.execute_script(  # the slider dragged to 7.5 s
+            "const s = document.getElementById('replay-seek'); s.value = 7.5;"
+            "s.dispatchEvent(new Event('change'));"
+        )
+        at = wait_drawn(driver, lambda s: abs(s["replay"]["t"] - 7.5) < 1e-6)
+        x = {(r[0], r[1]): r[2] for r in at["robots"]}[(0, 0)]
+        assert abs(x - (-2.0 + 7.5)) < 0.05, x
+
+        Select(driver.find_element("id", "replay-speed")).select_by_visible_text("4")
+        driver.find_element("id", "replay-play").click()  # play at 4x
+        wait_drawn(driver, lambda s: s["replay"]["speed"] == 4 and s["replay"]["playing"])
+        t0, w0 = drawn(driver)["replay"]["t"], time.monotonic()
+        time.sleep(0.5)
+        t1, w1 = drawn(driver)["replay"]["t"], time.monotonic()
+        rate = (t1 - t0) / (w1 - w0)
+        print("replay rate at 4x:", rate)
+        assert 2.5 < rate < 5.5 or t1 == pytest.approx(599 / 60)  # or it reached the end
+    finally:
+        if driver is not None:
+            driver.quit()
+        proc.terminate()
+        proc.wait(timeout=10)
+        out.close()
