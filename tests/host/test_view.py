@@ -288,7 +288,7 @@ def test_a_view_that_is_absent_costs_the_host_nothing_but_a_drop():
         for _ in range(5):
             link._send(b"x")
             time.sleep(0.01)
-        assert link.sent + link.dropped == 5
+        assert link.sent + link.dropped == 5 and link.dropped >= 1  # refused, not raised
     finally:
         link.close()
 
