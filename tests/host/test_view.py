@@ -281,16 +281,33 @@ def test_view_of_a_recorded_log_plays_seeks_and_changes_speed(tmp_path):
         view.close()
 
 
-def test_a_view_that_is_absent_costs_the_host_nothing_but_a_drop():
-    """No one listens on the view's port: every snapshot is dropped, none waits."""
+def test_a_view_that_is_absent_or_full_never_holds_the_host_up():
+    """No one listens on the view's port, or the view's socket buffer is full: every
+    snapshot leaves the host's socket at once (UDP: the system drops what no one takes),
+    nothing raises, nothing waits."""
+    full = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    full.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1024)
+    full.bind((LOOPBACK, 0))
     link = ViewLink((LOOPBACK, _free_port()))
+    link2 = ViewLink(full.getsockname())
     try:
-        for _ in range(5):
-            link._send(b"x")
-            time.sleep(0.01)
-        assert link.sent + link.dropped == 5 and link.dropped >= 1  # refused, not raised
+        for _ in range(200):
+            link._send(b"x" * 1300)
+            link2._send(b"x" * 1300)
+        assert link.sent + link.dropped == 200 and link2.sent + link2.dropped == 200
+        got = 0
+        full.setblocking(False)
+        try:
+            while True:
+                full.recv(2048)
+                got += 1
+        except BlockingIOError:
+            pass
+        assert got < 200  # the full view lost frames; the host did not wait for it
     finally:
+        full.close()
         link.close()
+        link2.close()
 
 
 @pytest.mark.parametrize(
