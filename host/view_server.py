@@ -45,6 +45,7 @@ yaw]}``                                     "yellow"; m, rad)
 from __future__ import annotations
 
 import asyncio
+import bisect
 import json
 import math
 import time
@@ -214,6 +215,7 @@ class LogReplay:
                     self.frames.append(checked_frame_to_detection(packet.detection, t))
         if not self.frames:
             raise ValueError(f"{path}: no vision detection frames in the log")
+        self._geometry_times = [t for t, _ in self.geometries]
         self.duration = self.times[-1]
         self.position = 0.0
         self.playing = True
@@ -236,8 +238,8 @@ class LogReplay:
         if end > self._fed:
             self.tracker.update_all(self.frames[self._fed : end])
             self._fed = end
-        geo = [g for t, g in self.geometries if t <= self.position]
-        self.geometry = geo[-1] if geo else None
+        k = bisect.bisect_right(self._geometry_times, self.position)
+        self.geometry = self.geometries[k - 1][1] if k else None
 
     def advance(self, dt: float) -> None:
         """Move the timeline by ``dt`` wall seconds (times the speed) when playing."""
@@ -437,7 +439,7 @@ class ViewServer:
         reason (counted) or None."""
         try:
             self._command(text)
-        except (ValueError, KeyError, TypeError) as exc:
+        except (ValueError, KeyError, TypeError, OSError) as exc:
             self.counters["commands_rejected"] += 1
             self.last_error = f"command refused: {exc}"
             return str(exc)
