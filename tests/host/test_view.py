@@ -239,10 +239,15 @@ def test_simulator_pause_step_and_run_by_simulation_speed(rig):
         ask.close()
 
 
-def _log(path, frames: int = 120) -> None:
-    """A log of a blue robot 0 crossing the field at 1 m/s, yellow 3 standing, 60 Hz."""
+def _log(path, frames: int = 120, geometry: bool = False) -> None:
+    """A log of a blue robot 0 crossing the field at 1 m/s, yellow 3 standing, 60 Hz (and
+    the simulator's geometry packet half a second in)."""
     with SSLLogWriter(path) as w:
         for k in range(frames):
+            if geometry and k == 30:
+                from envs.sim_server import geometry_packet
+
+                w.write(geometry_packet(SimConfig()), timestamp_ns=round((100.0 + k / 60) * 1e9))
             t = 100.0 + k / 60
             det = Detection(t_capture=t, t_sent=t, ball_xy=np.array([0.5, 0.0]),
                             blue_ids=np.array([0]), blue_xy=np.array([[-2.0 + k / 60, 1.0]]),
@@ -254,8 +259,9 @@ def _log(path, frames: int = 120) -> None:
 
 def test_view_of_a_recorded_log_plays_seeks_and_changes_speed(tmp_path):
     path = tmp_path / "game.log"
-    _log(path)
+    _log(path, geometry=True)
     replay = LogReplay(path)
+    assert replay.geometry is None  # not yet at 0 s
     assert replay.duration == pytest.approx(119 / 60)
     for _ in range(60):
         replay.advance(1 / 60)
@@ -272,6 +278,7 @@ def test_view_of_a_recorded_log_plays_seeks_and_changes_speed(tmp_path):
         assert st["replay"]["t"] == pytest.approx(1.0) and not st["replay"]["playing"]
         robots = {(r[0], r[1]): r[2:4] for r in st["vision"]["robots"]}
         assert robots[(0, 0)][0] == pytest.approx(-1.0, abs=0.05)
+        assert st["geometry"]["lines"] and st["geometry"]["field_width"] == 6000  # the log's
         assert robots[(1, 3)] == pytest.approx([2.0, -1.0], abs=0.01)
         view.command('{"op": "replay", "play": true}')
         view.poll(0.25)  # at speed 2: half a second of the log
