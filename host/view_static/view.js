@@ -194,6 +194,7 @@ function panels(st) {
         label.textContent = `${role} `;
         const sel = document.createElement("select");
         sel.id = `skill-${role}`;
+        sel.disabled = !st.can.skill;
         for (const name of st.choices[role]) {
           const o = document.createElement("option");
           o.value = o.textContent = name;
@@ -247,6 +248,9 @@ function panels(st) {
     document.getElementById("replay-play").textContent = st.replay.playing ? "pause" : "play";
     document.getElementById("replay-time").textContent = `${fmt(st.replay.t, 1)} / ${fmt(st.replay.duration, 1)} s`;
   }
+  // what this view can command (dragons view's --referee, --control, --sim-control)
+  for (const id of ["halt", "stop", "force-start"]) document.getElementById(id).disabled = !st.can.referee;
+  for (const id of ["sim-pause", "sim-run", "sim-step", "place"]) document.getElementById(id).disabled = !st.can.sim;
   // the place menu: the ball and every robot known
   const place = document.getElementById("place");
   const robots = (st.truth && st.truth.robots) || (host && host.robots) || [];
