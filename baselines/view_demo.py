@@ -82,10 +82,18 @@ class Stack:
             files.
     """
 
-    def __init__(self, workdir: Path, seconds: float = 60.0, blue: int = 3, yellow: int = 2):
+    def __init__(
+        self,
+        workdir: Path,
+        seconds: float = 60.0,
+        blue: int = 3,
+        yellow: int = 2,
+        log_every: int = 600,
+    ):
         self.workdir = Path(workdir)
         self.seconds = seconds
         self.blue, self.yellow = blue, yellow
+        self.log_every = log_every
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
         names = ("vision", "truth", "referee", "view", "control", "sim_control")
@@ -132,7 +140,7 @@ class Stack:
                                  f"{lo}:{radio}", "--referee", f"{lo}:{p['referee']}",
                                  "--view", f"{lo}:{p['view']}", "--control",
                                  f"{lo}:{p['control']}", "--goalie", "9", "--seconds", s,
-                                 "--log-every", "600"])  # fmt: skip
+                                 "--log-every", str(self.log_every)])  # fmt: skip
             self._wait_for("host", r"dragons host: view to")
         except BaseException:
             self.close()

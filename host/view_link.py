@@ -38,10 +38,10 @@ view stage about 25 us on this machine. Its fields as :func:`decode_snapshot` gi
 
 **Control in** (optional, :attr:`ViewLink.control_port`): a UDP datagram of JSON
 ``{"skill": {"role": "attack" | "free_kick", "name": NAME}}`` sets the Soccer module's skill
-of that role key (:meth:`host.soccer.Soccer.set_skill`) from the next frame on. At most
-:data:`MAX_CONTROL` datagrams are read a frame; one that is not such JSON, or names an
-unknown role or skill, is rejected and counted (:attr:`ViewLink.rejected`, the reason in
-:attr:`ViewLink.last_error`).
+of that role key (:meth:`host.soccer.Soccer.set_skill`). The port is read every
+:data:`CONTROL_EVERY` frames (10 Hz), at most :data:`MAX_CONTROL` datagrams at a time; one
+that is not such JSON, or names an unknown role or skill, is rejected and counted
+(:attr:`ViewLink.rejected`, the reason in :attr:`ViewLink.last_error`).
 """
 
 from __future__ import annotations
@@ -73,6 +73,9 @@ __all__ = [
 
 MAX_CONTROL = 16
 """The most control datagrams the host reads a frame."""
+CONTROL_EVERY = 6
+"""Frames between reads of the control port (10 Hz: an operator's choice takes effect
+within 0.1 s; a read that finds nothing still costs a system call)."""
 GEOMETRY_EVERY = 60
 """Frames between geometry datagrams (and one whenever new geometry arrived)."""
 
@@ -269,7 +272,9 @@ class ViewLink:
             one), or None for none.
 
     Attributes:
-        sent: snapshots sent; dropped: snapshots the socket refused (dropped, not retried).
+        sent: snapshots sent; dropped: snapshots the socket refused (dropped, not retried;
+            on this connected socket also those after the system heard that no one
+            listens).
         accepted, rejected: control datagrams applied and refused.
         last_error: why the latest control datagram was refused.
         control_port: the bound control port (None without one).
@@ -278,6 +283,11 @@ class ViewLink:
     def __init__(self, view: tuple[str, int], control: tuple[str, int] | None = None) -> None:
         self.destination = (str(view[0]), int(view[1]))
         self._sock = sender_socket(self.destination[0], blocking=False)
+        try:  # connected: send() without an address to resolve each frame
+            self._sock.connect(self.destination)
+        except OSError:
+            self._sock.close()
+            raise
         self._control = None
         self.control_port: int | None = None
         if control is not None:
@@ -296,7 +306,7 @@ class ViewLink:
 
     def _send(self, data: bytes) -> bool:
         try:
-            self._sock.sendto(data, self.destination)
+            self._sock.send(data)
         except (BlockingIOError, InterruptedError, ConnectionRefusedError, OSError):
             self.dropped += 1
             return False
@@ -325,8 +335,10 @@ class ViewLink:
         return applied
 
     def publish(self, loop: HostLoop, world: WorldArrays | None) -> None:
-        """This frame's control in and snapshot out (and the geometry when due)."""
-        self.poll_control(loop.soccer)
+        """This frame's snapshot out (and the geometry when due); every
+        :data:`CONTROL_EVERY` frames the control datagrams in."""
+        if self._frames % CONTROL_EVERY == 0:
+            self.poll_control(loop.soccer)
         self._frames += 1
         vision = loop.rserver.vision
         geo = getattr(vision, "geometry", None)

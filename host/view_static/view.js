@@ -38,6 +38,7 @@ function connect() {
       return;
     }
     latest = msg;
+    record(msg);
     if (!pending) {
       pending = true;
       requestAnimationFrame(draw);
@@ -268,16 +269,23 @@ function panels(st) {
   }
 }
 
-function plot(st) {
+// every host frame the page hears of goes into the plot's history (drawing may be slower)
+function record(st) {
   const host = st.host;
   if (host && host.n !== lastHostFrame) {
     lastHostFrame = host.n;
     history.push(host.ms);
     if (history.length > 600) history.shift();
   }
+}
+
+function plot() {
   const totals = history.map((ms) => ms.reduce((a, b) => a + b, 0));
-  // ms at the top of the plot: 4, or more when frames took longer (at most 20)
-  const top = Math.min(20, Math.max(4, 1.1 * Math.max(0, ...totals)));
+  // ms at the top of the plot: 4, or more when frames took longer (the 95th percentile,
+  // at most 20)
+  const sorted = [...totals].sort((a, b) => a - b);
+  const p95 = sorted.length ? sorted[Math.floor(0.95 * (sorted.length - 1))] : 0;
+  const top = Math.min(20, Math.max(4, 1.1 * p95));
   const W = budget.width, H = budget.height;
   bctx.fillStyle = "#111";
   bctx.fillRect(0, 0, W, H);
@@ -287,7 +295,7 @@ function plot(st) {
   history.forEach((ms, i) => {
     let y = H;
     ms.forEach((v, j) => {
-      const h = (v / top) * H;
+      const h = Math.min(y, (v / top) * H);
       bctx.fillStyle = colours[j];
       bctx.fillRect(i * dx, y - h, Math.max(1, dx), h);
       y -= h;
@@ -366,7 +374,7 @@ function draw() {
     drawn.ball = [b[0], b[1]];
   }
   panels(st);
-  plot(st);
+  plot();
   drawnEl.textContent = JSON.stringify(drawn);
   document.body.dataset.drawn = String(drawnCount);
 }

@@ -141,7 +141,7 @@ def test_view_state_and_operator_commands_reach_host_and_sim(rig):
 
     assert rig.view.command('{"op": "skill", "role": "attack", "name": "circle_pass"}') is None
     assert rig.view.command('{"op": "referee", "command": "HALT"}') is None
-    rig.frames(3)
+    rig.frames(7)  # the host reads its control port every 6 frames
     assert rig.loop.soccer.skill_names["attack"] == "circle_pass" and rig.link.accepted == 1
     assert rig.loop.last_strategy is Strategy.HALT
     assert rig.view.state()["host"]["ref"][0] == "HALT"
