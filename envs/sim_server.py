@@ -405,7 +405,8 @@ class SimServer:
         self._frame0 = self.frames
 
     def truth_message(self) -> bytes:
-        """The ground-truth datagram (JSON): ``t`` simulated time, ``frame``, ``paused``,
+        """The ground-truth datagram (JSON): ``t`` simulated time, ``clock`` the packets'
+        clock then (:meth:`now`: SSL-Vision's ``t_capture`` clock), ``frame``, ``paused``,
         ``ball`` ``[x, y, z, vx, vy]``, ``robots`` ``[[team, id, x, y, yaw, vx, vy,
         omega], ...]`` (m, rad, s; rounded to 0.1 mm) and ``radio`` ``{"sent", "lost",
         "corrected", "rejected"}``: frames the radio model carried and lost, frames whose
@@ -428,6 +429,7 @@ class SimServer:
         msg = {
             "k": "truth",
             "t": round(float(core.t[0]), 4),
+            "clock": self.now(),
             "frame": self.frames,
             "paused": self.paused,
             "ball": np.round(truth.ball[0, :5], 4).tolist(),

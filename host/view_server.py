@@ -333,6 +333,7 @@ class ViewServer:
                          "truth_rejected": 0, "ws_sent": 0, "ws_dropped": 0, "clients": 0,
                          "commands": 0, "commands_rejected": 0, "ticks": 0}  # fmt: skip
         self.last_error: str | None = None
+        self._sent_key: tuple | None = None  # geometry and choices of the last broadcast
         self.clients: set[WebSocket] = set()
         self._referee_msg = None
         self._referee_counter = int(time.time()) % (1 << 31)  # above any earlier run's
@@ -406,10 +407,18 @@ class ViewServer:
             return self.replay.world()
         return None
 
-    def state(self) -> dict:
-        """What the page gets this tick."""
-        out = {"k": "state", "geometry": self.geometry, "host": self.host_state,
-               "truth": self.truth_state, "choices": self.choices,
+    def state(self, full: bool = True) -> dict:
+        """What the page gets this tick; ``full`` False leaves the geometry and the skill
+        choices out (null: the page keeps the last it got) unless they changed since the
+        last broadcast or a second has passed."""
+        geometry, choices = self.geometry, self.choices
+        if not full:
+            key = (id(geometry), json.dumps(choices))
+            if key == self._sent_key and self.counters["ticks"] % 60:
+                geometry = choices = None
+            self._sent_key = key
+        out = {"k": "state", "geometry": geometry, "host": self.host_state,
+               "truth": self.truth_state, "choices": choices,
                "counters": dict(self.counters, clients=len(self.clients)),
                "error": self.last_error,
                "can": {"referee": self.ends.referee is not None,
@@ -582,7 +591,7 @@ class ViewServer:
         skipped (dropped, counted)."""
         if not self.clients:
             return
-        text = json.dumps(self.state(), separators=(",", ":"))
+        text = json.dumps(self.state(full=False), separators=(",", ":"))
         for ws in list(self.clients):
             if ws.busy():
                 ws.drop()

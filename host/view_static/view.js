@@ -5,7 +5,7 @@
 const TEAM_COLOUR = ["#3b7dff", "#f2d024"];
 const TEAM_NAME = ["blue", "yellow"];
 const field = document.getElementById("field");
-const fctx = field.getContext("2d");
+let fctx = field.getContext("2d");
 const budget = document.getElementById("budget");
 const bctx = budget.getContext("2d");
 const drawnEl = document.getElementById("drawn");
@@ -15,6 +15,8 @@ let ws = null;
 let drawnCount = 0;
 const history = [];       // host frame splits for the plot
 let lastHostFrame = -1;
+let lastPanels = -1e9;
+let geometry = null, choices = null;    // when the panels and the plot were last drawn (ms)
 
 function send(msg) {
   if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg));
@@ -37,6 +39,9 @@ function connect() {
       document.getElementById("error").textContent = msg.ok ? "" : `refused: ${msg.error}`;
       return;
     }
+    // the geometry and the skill choices come when they change (null: keep the last)
+    if (msg.geometry) geometry = msg.geometry; else msg.geometry = geometry;
+    if (msg.choices) choices = msg.choices; else msg.choices = choices;
     latest = msg;
     record(msg);
     if (!pending) {
@@ -68,7 +73,24 @@ function fromPx(x, y) {
   return [(x - view.cx) / view.scale / 1000, -(y - view.cy) / view.scale / 1000];
 }
 
+// the field's lines drawn once per geometry into an offscreen canvas, then copied
+let fieldCache = { key: null, canvas: null };
 function drawField(geo) {
+  const key = geo;  // a new geometry is a new object
+  if (fieldCache.key !== key) {
+    const off = document.createElement("canvas");
+    off.width = field.width;
+    off.height = field.height;
+    const ctx = fctx;
+    fctx = off.getContext("2d");
+    drawLines(geo);
+    fctx = ctx;
+    fieldCache = { key, canvas: off };
+  }
+  fctx.drawImage(fieldCache.canvas, 0, 0);
+}
+
+function drawLines(geo) {
   fctx.fillStyle = "#0b3d1a";
   fctx.fillRect(0, 0, field.width, field.height);
   fctx.strokeStyle = "#eee";
@@ -323,6 +345,7 @@ function draw() {
   const st = latest;
   if (!st) return;
   const geo = st.geometry;
+  if (!geo) return;
   layout(geo);
   drawField(geo);
   const radius = geo.robot_radius / 1000;
@@ -330,11 +353,12 @@ function draw() {
   const est = st.host || st.vision;
   const drawn = { n: ++drawnCount, robots: [], truth: [], ball: null, strategy: null, referee: null,
                   replay: st.replay || null,
-                  sim_frame: truth ? truth.frame : null, host_frame: st.host ? st.host.n : null };
+                  sim_frame: truth ? truth.frame : null, host_frame: st.host ? st.host.n : null,
+                  truth_clock: truth ? truth.clock : null, host_t: st.host ? st.host.t : null };
   if (truth) {
     for (const r of truth.robots) {
       drawRobot(r, radius, false);
-      drawn.truth.push([r[0], r[1], r[2], r[3]]);
+      drawn.truth.push([r[0], r[1], r[2], r[3], r[5], r[6]]);
     }
     drawn.truth_ball = [truth.ball[0], truth.ball[1]];
     fctx.beginPath();
@@ -373,10 +397,15 @@ function draw() {
     arrow(b[0], b[1], b[3], b[4], "#ff8c00");
     drawn.ball = [b[0], b[1]];
   }
-  panels(st);
-  plot();
+  // the panels and the plot at 10 Hz: the page must cost the machine little (the host may
+  // share its cores); the field at the rate states come
+  const now = performance.now();
+  if (now - lastPanels > 100) {
+    lastPanels = now;
+    panels(st);
+    plot();
+  }
   drawnEl.textContent = JSON.stringify(drawn);
-  document.body.dataset.drawn = String(drawnCount);
 }
 
 // ------------------------------------------------------------------ operator input

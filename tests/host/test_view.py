@@ -376,7 +376,7 @@ def test_a_page_that_does_not_read_gets_frames_dropped_never_queued(tmp_path):
         ws.writer.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4096)
         biggest, ticks0 = 0, view.counters["ticks"]
         size = len(json.dumps(view.state(), separators=(",", ":"))) + 16
-        while view.counters["ws_dropped"] < 30 and view.counters["ticks"] - ticks0 < 200:
+        while view.counters["ws_dropped"] < 30 and not serving.done():
             await asyncio.sleep(1 / 60)
             biggest = max(biggest, ws.writer.transport.get_write_buffer_size())
         counters = dict(view.counters)

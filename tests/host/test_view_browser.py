@@ -26,6 +26,13 @@ def _by_robot(rows) -> dict:
     return {(r[0], r[1]): np.array(r[2:4]) for r in rows}
 
 
+def _truth_at_host_time(state) -> dict:
+    """The drawn ground truth moved on by its velocity to the instant of the host's
+    snapshot drawn with it (the two datagrams of one page frame are a few frames apart)."""
+    dt = state["host_t"] - state["truth_clock"]
+    return {(r[0], r[1]): np.array(r[2:4]) + dt * np.array(r[4:6]) for r in state["truth"]}
+
+
 def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
     with Stack(tmp_path, seconds=60.0) as stack:
         driver = browser(tmp_path / "profile")
@@ -36,15 +43,23 @@ def test_page_draws_the_simulator_and_halt_stops_it(tmp_path):
             time.sleep(1.5)
             second = drawn(driver)
             est0, est1 = _by_robot(first["robots"]), _by_robot(second["robots"])
-            tru0, tru1 = _by_robot(first["truth"]), _by_robot(second["truth"])
+            tru0, tru1 = _truth_at_host_time(first), _truth_at_host_time(second)
             ours = [(0, i) for i in range(3)]
             moved_est = {k: est1[k] - est0[k] for k in ours}
             moved_tru = {k: tru1[k] - tru0[k] for k in ours}
-            print("drawn moves (tracker):", moved_est, "truth:", moved_tru)
+            print(
+                "drawn moves (tracker):",
+                moved_est,
+                "truth:",
+                moved_tru,
+                "host - truth",
+                first["host_t"] - first["truth_clock"],
+                second["host_t"] - second["truth_clock"],
+            )
             assert max(np.hypot(*v) for v in moved_tru.values()) > 0.1  # normal play: they run
             for k in ours:  # the drawn estimate follows the ground truth
-                assert np.hypot(*(est1[k] - tru1[k])) < 0.2, (k, est1[k], tru1[k])
-                assert np.hypot(*(moved_est[k] - moved_tru[k])) < 0.2, k
+                assert np.hypot(*(est1[k] - tru1[k])) < 0.15, (k, est1[k], tru1[k])
+                assert np.hypot(*(moved_est[k] - moved_tru[k])) < 0.15, k
             assert second["strategy"] == "normal_play"
 
             # the skill per role, from the page to the host's control port and back
