@@ -174,7 +174,7 @@ def wait_drawn(driver, test, timeout: float = 20.0) -> dict:
     raise TimeoutError(f"the page never drew what was waited for; last: {state}")
 
 
-def screenshot(path: str | Path, settle_s: float = 2.5) -> Path:
+def screenshot(path: str | Path, settle_s: float = 6.0) -> Path:
     """Run the stack, open the page, let play run ``settle_s`` and write its screenshot."""
     why = browser_missing()
     if why is not None:
