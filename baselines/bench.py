@@ -768,7 +768,8 @@ def _bench_host_view(frames: int, workdir: Path) -> list[Row]:
     page = page_client(url, budget_s)
     try:
         time.sleep(0.5)  # the page connects
-        r = _host_frames("normal", None, frames, view=("127.0.0.1", port))
+        # half the frames publish, half not: together the normal row's frames and episodes
+        r = _host_frames("normal", None, max(1, frames // 2), view=("127.0.0.1", port))
     finally:
         page.terminate()
         proc.terminate()

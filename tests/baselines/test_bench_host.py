@@ -59,7 +59,7 @@ def test_host_section_through_the_cli(quick, tmp_path, capsys) -> None:
         data["host_view_median_ms"] / data["host_view_off_median_ms"]
     )
     view_note = by_key["host_view_median_ms"]["note"]
-    assert "24 frames publishing" in view_note and "a page attached" in view_note
+    assert "12 frames publishing" in view_note and "a page attached" in view_note
     assert " 0 datagrams sent" not in view_note
     left = [p.name for p in tmp_path.iterdir() if p.name.startswith("dragons_bench_host_")]
     assert left == []  # the export folder is removed
