@@ -1,4 +1,6 @@
 # Two set-up commands: `make demo` and `make test`; each creates .venv when it is missing.
+# The venv holds the extras all, test and scale (Ray, for tests/train/test_rllib.py: about
+# 530 MB more than all + test); `pip install -e .[all]` alone stays without Ray.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -9,7 +11,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[all,test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[all,test,scale]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -220,6 +220,7 @@ COMMON: dict[str, tuple[Check, Any]] = {
     "checkpoint_freq": (_int(1), 200_000),
     "threads": (_int(1), 1),
     "device": ((lambda v: v in ("cpu", "cuda", "auto"), '"cpu", "cuda" or "auto"'), "cpu"),
+    "rllib": (_dict(), {}),
 }
 """Keys of every algorithm. Ours besides the zoo's: ``env_kwargs`` (the task config's
 keywords, ``reward_<term>_weight`` included), ``prior`` (a name of
@@ -230,7 +231,9 @@ seeds), ``domain_randomization`` (training only; ``eval_domain_randomization`` f
 evaluation), ``normalize`` (``VecNormalize``'s keywords, and ``min_std``: a floor under each
 observation entry's std, :class:`train.normalize.FlooredVecNormalize`; default none),
 ``baseline_prior`` (the classical skill evaluated beside the policy: the prior,
-else the env's own skill), ``checkpoint_freq``, ``threads`` (torch threads), ``device``."""
+else the env's own skill), ``checkpoint_freq``, ``threads`` (torch threads), ``device``,
+``rllib`` (keys of this table that replace the block's under ``dragons train --engine
+rllib``, checked there: :func:`train.rllib_trainer.rllib_config`; SB3 ignores it)."""
 
 ALGO_KEYS: dict[str, dict[str, tuple[Check, Any]]] = {
     "ppo": {

@@ -34,6 +34,11 @@ would carry into the actions. Only the float32 layers differ between the runtime
 summation order), by ~1e-7.
 Activations supported: ``tanh`` and ``relu`` (SB3's defaults for PPO and SAC); another is
 refused by name (:class:`ExportError`).
+
+An RLlib policy folder (``dragons train --engine rllib``: ``algorithm/`` beside
+``metadata.json``) exports to the same files: its RLModule's actor and its shared observation
+filter become the same list of layers and normalisation (:mod:`train.rllib_policy`), so the
+host runs a policy trained on a Ray cluster exactly as one trained with SB3.
 """
 
 from __future__ import annotations
@@ -429,9 +434,16 @@ def export_policy(policy_dir: str | Path, out_dir: str | Path) -> dict[str, Any]
         ExportError: a network that cannot be exported.
     """
     from train.policy import load_policy_dir
+    from train.rllib_trainer import is_rllib_policy_dir
 
-    policy = load_policy_dir(policy_dir)
-    net = network_of(policy.model, policy.normalization)
+    if is_rllib_policy_dir(policy_dir):  # dragons train --engine rllib
+        from train.rllib_policy import load_rllib_policy, network_of_rllib
+
+        policy = load_rllib_policy(policy_dir)
+        net = network_of_rllib(policy)
+    else:
+        policy = load_policy_dir(policy_dir)
+        net = network_of(policy.model, policy.normalization)
     src = policy.metadata
     if net.obs_size != int(src["observation_size"]):
         raise ExportError(
@@ -449,6 +461,7 @@ def export_policy(policy_dir: str | Path, out_dir: str | Path) -> dict[str, Any]
         "format": FORMAT,
         "env_id": src["env_id"],
         "algo": str(src["algo"]).upper(),
+        "engine": src.get("engine", "sb3"),
         "observation_size": int(src["observation_size"]),
         "observation_blocks": src.get("observation_blocks"),
         "action_names": list(src["action_names"]),

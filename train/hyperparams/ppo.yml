@@ -126,3 +126,8 @@ ssl_soccer_v0-throw_in:
   domain_randomization: typical
   checkpoint_freq: 491520
   threads: 1
+  # dragons train --engine rllib (train/rllib_trainer.py): RLlib has no early stop of the
+  # epochs on KL (target_kl) and no return normalisation; the rest maps onto PPOConfig
+  rllib:
+    target_kl: null
+    normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}

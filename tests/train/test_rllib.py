@@ -1,0 +1,181 @@
+"""``dragons train --engine rllib``: a local Ray cluster of 2 env runners trains the
+throw-in's shared PPO a few iterations, the run resumes from its checkpoint, and the
+checkpoint exports to what the host runs (ONNX and NumPy against the RLModule itself).
+Needs the ``scale`` extra (``make test`` installs it)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+ray = pytest.importorskip("ray", reason="the scale extra (pip install -e .[scale])")
+
+ENV_ID = "ssl_soccer_v0-throw_in"
+RUNNERS = 2
+# a rollout: 32 steps x 2 fields x 2 runners = 128 env steps = 384 learner samples
+BLOCK = {
+    "n_envs": 2,
+    "n_timesteps": 768,
+    "prior": "circle_pass",
+    "residual_scale": [0.3, 0.3, 0.3, 2.0, 0.0, 0.5],
+    "log_std_init": -1.0,
+    "env_kwargs": {"reward_time_weight": -0.1, "max_frames": 120},
+    "policy_kwargs": {"net_arch": {"pi": [32, 32], "vf": [32, 32]}, "activation_fn": "tanh"},
+    "normalize": {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0},
+    "n_steps": 32,
+    "batch_size": 128,
+    "n_epochs": 2,
+    "learning_rate": 1.0e-3,
+    "target_kl": 0.02,
+    "eval_freq": 100_000,
+    "eval_episodes": 2,
+    "checkpoint_freq": 384,
+    "rllib": {"target_kl": None, "normalize": {"norm_obs": True, "norm_reward": False}},
+}
+
+
+def _ray_processes(temp_dir: str) -> list[int]:
+    """Processes whose command line names this test's Ray temp dir."""
+    out = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        if temp_dir in cmd:
+            out.append(int(pid))
+    return out
+
+
+@pytest.fixture
+def local_ray(tmp_path_factory):
+    """A local Ray instance of RUNNERS + 1 logical CPUs, its temp dir under pytest's (short:
+    Ray's unix sockets live there, and a socket path must stay under 107 characters); no
+    Ray process is left at the end."""
+    temp = tmp_path_factory.mktemp("r")
+    assert len(str(temp)) + 64 < 107, f"Ray temp dir {temp} too long for its sockets"
+    ray.init(
+        num_cpus=RUNNERS + 1,
+        include_dashboard=False,
+        object_store_memory=128 * 1024**2,
+        _temp_dir=str(temp),
+        log_to_driver=False,
+        logging_level="ERROR",
+    )
+    try:
+        yield str(temp)
+    finally:
+        ray.shutdown()
+        deadline = time.monotonic() + 20
+        while _ray_processes(str(temp)) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert _ray_processes(str(temp)) == [], "Ray processes left running"
+
+
+def _pushes(run_policy: Path) -> int:
+    from train.rllib_policy import load_rllib_policy
+
+    state = load_rllib_policy(run_policy).filter_state
+    return int(state[None]["running_stats"][0]["num_pushes"])
+
+
+def test_rllib_trains_resumes_and_exports(tmp_path, local_ray):
+    import onnxruntime as ort
+
+    from baselines.cli import main
+    from host.policy_runtime import load_exported
+    from train.rllib_policy import load_rllib_policy
+    from train.soccer_vec import evaluate_throw_in
+
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(yaml.safe_dump({ENV_ID: BLOCK}))
+    run = tmp_path / "run"
+    argv = ["train", "--engine", "rllib", "--config", str(cfg), "--env", ENV_ID]
+    # Ray is up (the fixture): the CLI joins it, as --address auto would a cluster
+    assert main([*argv, "--env-runners", str(RUNNERS), "--out", str(run), "--no-progress"]) == 0
+    meta = json.loads((run / "metadata.json").read_text())
+    assert meta["engine"] == "rllib" and meta["status"] == "done"
+    assert meta["steps"] >= 768 and meta["learners"] == ["blue_0", "blue_1", "blue_2"]
+    rows = (run / "eval.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    first = dict(zip(head, rows[1].split(","), strict=True))
+    # step 0 is the classical line-up: the zeroed residual, evaluated on the same seeds
+    assert first["steps"] == "0" and first["success_rate"] == first["classical_success_rate"]
+    assert first["return"] == first["classical_return"]
+    assert len(rows) == 3  # step 0 and the end
+    assert list((run / "tb" / "RLlib_PPO").glob("events.out.tfevents.*"))
+    steps = sorted(int(d.name[5:]) for d in (run / "checkpoints").glob("step_*"))
+    assert steps[0] == 0 and steps[-1] == meta["steps"] and len(steps) >= 3
+    # the filter's statistics: every learner sample of both runners, merged
+    before = _pushes(run / "final")
+    assert before >= meta["steps"]
+
+    # resume: the counters, the filter and the weights continue from the last checkpoint
+    last = run / "checkpoints" / f"step_{steps[-1]}"
+    w_before = load_rllib_policy(last).module.pi.net.mlp[0].weight.detach().numpy().copy()
+    assert np.abs(w_before).max() > 0  # it learnt away from the zeroed residual
+    resume = ["train", "--resume", str(run), "--steps", "1152", "--no-progress"]
+    assert main(resume) == 0
+    meta2 = json.loads((run / "metadata.json").read_text())
+    assert meta2["status"] == "done" and meta2["steps"] >= 1152
+    assert meta2["steps"] - meta["steps"] < 768  # continued, not restarted
+    assert _pushes(run / "final") > before
+    w_after = load_rllib_policy(run / "final").module.pi.net.mlp[0].weight.detach().numpy()
+    assert not np.array_equal(w_after, w_before)
+
+    # export: the RLlib checkpoint -> the host's files; the RLModule against ONNX / NumPy
+    out = tmp_path / "export"
+    assert main(["export", str(run / "final"), "--out", str(out)]) == 0
+    exported = json.loads((out / "policy.json").read_text())
+    assert exported["engine"] == "rllib" and exported["env_id"] == ENV_ID
+    assert exported["normalization"]["kind"] == "RLlib SharedMeanStdFilter"
+    assert exported["network"]["layers"] == [[55, 32, "tanh"], [32, 32, "tanh"], [32, 6, "none"]]
+    policy = load_rllib_policy(run / "final")
+    rng = np.random.default_rng(0)
+    from train.rllib_env import filter_arrays
+
+    mean, std, _ = filter_arrays(policy.filter_state)
+    z = rng.normal(0.0, 3.0, (4000, mean.size))
+    z[:400][rng.random((400, mean.size)) < 0.1] *= 10.0  # past the clip
+    obs = (mean + std * z).astype(np.float32)
+    want = policy.predict(obs)
+    assert want.std() > 1e-3
+    got = ort.InferenceSession(str(out / "policy.onnx")).run(None, {"obs": obs})[0]
+    assert np.abs(got - want).max() <= 1e-5
+    for runtime in ("onnx", "numpy"):
+        host = load_exported(out, runtime=runtime)
+        host.check(55, "circle_pass", exported["residual_scale"], env_id=ENV_ID)
+        assert np.abs(host.act(obs) - want).max() <= 1e-5
+    # the host runtime plays the RLModule's episodes
+    kw = {"reward_time_weight": -0.1, "max_frames": 90}
+    scale = exported["residual_scale"]
+    a = evaluate_throw_in(policy.predict, 2, 7, kw, residual_scale=scale)
+    b = evaluate_throw_in(load_exported(out).act, 2, 7, kw, residual_scale=scale)
+    assert a["per_episode"] == b["per_episode"]
+
+
+def test_rllib_refuses_what_it_cannot_map(tmp_path):
+    from train.config import ConfigError, load_config
+    from train.rllib_trainer import ppo_config
+
+    cfg = load_config(None, ENV_ID, "ppo")
+    ppo_config(cfg, 1)  # the shipped block maps (its rllib mapping)
+    bare = {**cfg, "rllib": {}}
+    with pytest.raises(ConfigError, match="'target_kl'"):
+        ppo_config(bare, 1)
+    with pytest.raises(ConfigError, match="'normalize.norm_reward'"):
+        ppo_config({**bare, "target_kl": None}, 1)
+    with pytest.raises(ConfigError, match="'policy_kwargs.ortho_init'"):
+        ppo_config({**cfg, "policy_kwargs": {"ortho_init": True}}, 1)
+    with pytest.raises(ConfigError, match="not supported"):
+        ppo_config(load_config(None, "RoboDragons/CirclePass-v0", "ppo"), 1)
+    with pytest.raises(ConfigError, match="unknown key 'buffer_size'"):
+        ppo_config({**cfg, "rllib": {"buffer_size": 10}}, 1)

@@ -1,0 +1,694 @@
+"""``dragons train --engine rllib``: the throw-in's PPO with parameter sharing on Ray RLlib
+(new API stack), from the same YAML block as the SB3 run, into a run folder of the same
+layout. Needs the ``scale`` extra (``pip install -e .[scale]``).
+
+**Config.** :func:`ppo_config` maps the resolved config (:mod:`train.config`) onto RLlib's
+``PPOConfig``; the block's ``rllib`` mapping (same keys, validated) replaces keys for this
+engine only. A key RLlib has no counterpart for is refused by name (:class:`ConfigError`):
+``target_kl`` (SB3 stops an update's epochs early; RLlib's ``kl_target`` is an adaptive
+penalty), ``normalize.norm_reward`` (RLlib has no return normalisation),
+``normalize.min_std``, ``normalize_advantage: false`` (RLlib always standardises), ``use_sde``,
+``device`` other than cpu and ``policy_kwargs`` other than ``net_arch``, ``activation_fn``
+and ``log_std_init``. The mapping, per iteration of ``R`` env runners of ``K = n_envs``
+fields each: ``rollout_fragment_length = n_steps`` per field, so
+``train_batch_size_per_learner = n_steps * K * R`` env steps (``* L`` learner samples, L =
+3 learners: R times SB3's rollout), ``minibatch_size = batch_size``, ``num_epochs = n_epochs``,
+``lr`` (``lin_<x>``: RLlib's piecewise schedule to 0 at ``n_timesteps``), ``gamma``,
+``lambda_ = gae_lambda``, ``clip_param = clip_range``, ``entropy_coeff = ent_coef``,
+``vf_loss_coeff = vf_coef``, ``grad_clip = max_grad_norm`` (global norm), no value clip and
+no KL loss (as SB3), ``seed``; ``normalize.norm_obs`` -> :class:`train.rllib_env.
+SharedMeanStdFilter` with ``clip_obs``. ``n_timesteps`` counts learner samples (agent
+steps), as SB3's sub-env steps do.
+
+**Run folder.** As :mod:`train.trainer`'s: ``config.yaml``, ``metadata.json`` (``engine:
+rllib``), ``eval.csv`` and ``classical.json`` (:func:`train.soccer_vec.
+evaluate_for_training` of the deterministic RLModule with the frozen filter, beside the
+classical line-up, on the same seeds), ``tb/`` (RLlib's results flattened, and ``eval/*``),
+``learning_curve.png``, and the policy folders ``checkpoints/step_<N>/``, ``best/`` and
+``final/``: ``metadata.json``, ``config.yaml`` and ``algorithm/``, RLlib's checkpoint of
+the whole algorithm (``Algorithm.save_to_path``; the module at
+``algorithm/learner_group/learner/rl_module/blue``, the filter in
+``algorithm/env_runner/env_to_module_connector``), which ``dragons export`` reads
+(:func:`train.export.network_of_rllib`). Resume rebuilds the algorithm from ``config.yaml``
+(with the ``--env-runners`` and ``--address`` given now) and restores the latest checkpoint
+into it (``Algorithm.restore_from_path``). Ctrl-C saves a checkpoint and returns 130.
+
+**Ray.** ``address=None`` starts a local Ray instance (``num_cpus`` = max(cores, runners +
+1) logical CPUs: the learner runs in this process, each env runner in its own; dashboard
+off; a small object store); ``"auto"`` or ``"ray://HOST:PORT"`` joins a cluster.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from train.config import ConfigError, dump_config, load_config
+from train.policy import CONFIG, METADATA
+from train.trainer import (
+    CHECKPOINTS,
+    CSV_FIELDS,
+    RunFolderError,
+    _git_commit,
+    _interruptible,
+    _plot,
+    _Recorder,
+    check_run_folder,
+    randomization_of,
+)
+
+__all__ = [
+    "ALGORITHM",
+    "ENGINE",
+    "is_rllib_policy_dir",
+    "ppo_config",
+    "rllib_config",
+    "start_ray",
+    "train_rllib",
+]
+
+ENGINE = "rllib"
+ALGORITHM = "algorithm"
+"""The RLlib checkpoint inside an RLlib policy folder."""
+
+SUPPORTED_ENVS = ("ssl_soccer_v0-throw_in",)
+_POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init")
+_ACTIVATIONS = {"tanh": "tanh", "relu": "relu", "elu": "elu", "gelu": "gelu"}
+
+
+def rllib_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """``cfg`` with its ``rllib`` block's keys in place (validated as the block's)."""
+    from train.config import validate
+
+    over = cfg.get("rllib") or {}
+    out = copy.deepcopy(dict(cfg))
+    out.update(validate(over, cfg["algo"], "rllib", complete=False))
+    return out
+
+
+def _refuse(key: str, why: str) -> ConfigError:
+    return ConfigError(
+        f"--engine rllib: key {key!r} {why}; set it in the block's 'rllib' mapping (the keys "
+        "that replace the block's for RLlib)"
+    )
+
+
+def _check(cfg: Mapping[str, Any]) -> None:
+    if cfg["algo"] != "ppo":
+        raise ConfigError(f"--engine rllib: algo {cfg['algo']!r} is not supported (ppo only)")
+    if cfg["env"] not in SUPPORTED_ENVS:
+        raise ConfigError(
+            f"--engine rllib: env {cfg['env']!r} is not supported; supported: "
+            f"{list(SUPPORTED_ENVS)} (parameter sharing over ssl_soccer_v0)"
+        )
+    if cfg["target_kl"] is not None:
+        raise _refuse(
+            "target_kl",
+            "(SB3's early stop of an update's epochs) has no RLlib counterpart: must be null",
+        )
+    if not cfg["normalize_advantage"]:
+        raise _refuse("normalize_advantage", "must be true (RLlib always standardises)")
+    if cfg["use_sde"]:
+        raise _refuse("use_sde", "(gSDE) has no RLlib counterpart: must be false")
+    if cfg["device"] != "cpu":
+        raise _refuse("device", "must be cpu (RLlib's learner here runs on the CPU)")
+    norm = cfg["normalize"]
+    if isinstance(norm, dict):
+        if norm.get("norm_reward", True):
+            raise _refuse(
+                "normalize.norm_reward", "has no RLlib counterpart: set norm_reward: false"
+            )
+        if norm.get("min_std") is not None:
+            raise _refuse("normalize.min_std", "has no RLlib counterpart")
+        if norm.get("clip_reward") is not None:
+            raise _refuse("normalize.clip_reward", "has no RLlib counterpart")
+    elif norm is True:
+        raise _refuse(
+            "normalize",
+            "true normalises rewards too, which RLlib cannot: give {norm_obs: true, "
+            "norm_reward: false}",
+        )
+    for key in cfg["policy_kwargs"]:
+        if key not in _POLICY_KWARGS:
+            raise _refuse(f"policy_kwargs.{key}", f"has no RLlib counterpart ({_POLICY_KWARGS})")
+    act = cfg["policy_kwargs"].get("activation_fn", "tanh")
+    if act not in _ACTIVATIONS:
+        raise _refuse("policy_kwargs.activation_fn", f"{act!r} is not one of {list(_ACTIVATIONS)}")
+
+
+def _arch(cfg: Mapping[str, Any]) -> list[int]:
+    arch = cfg["policy_kwargs"].get("net_arch", {"pi": [64, 64], "vf": [64, 64]})
+    if isinstance(arch, list):
+        return list(arch)
+    pi, vf = arch.get("pi", [64, 64]), arch.get("vf", [64, 64])
+    if list(pi) != list(vf):
+        raise _refuse(
+            "policy_kwargs.net_arch", f"pi {pi} and vf {vf} must be equal (RLlib's two MLPs)"
+        )
+    return list(pi)
+
+
+def _log_std(cfg: Mapping[str, Any]) -> list[float]:
+    value = cfg["policy_kwargs"].get("log_std_init", cfg["log_std_init"])
+    return np.broadcast_to(np.asarray(value, np.float64), (6,)).tolist()
+
+
+def env_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The env runners' ``env_config`` (:class:`train.rllib_env.SoccerFieldsVectorEnv`)."""
+    return {
+        "env_kwargs": dict(cfg["env_kwargs"]),
+        "prior": cfg["prior"],
+        "residual_scale": cfg["residual_scale"],
+        "randomization": randomization_of(cfg["domain_randomization"]),
+        "threads": cfg["threads"],
+    }
+
+
+def ppo_config(cfg: Mapping[str, Any], env_runners: int = 2):
+    """RLlib's ``PPOConfig`` of the resolved config ``cfg`` (module docstring).
+
+    Raises:
+        ConfigError: a key RLlib cannot honour, named.
+    """
+    import gymnasium as gym
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    from train.rllib_env import (
+        MODULE_ID,
+        EpisodeMetrics,
+        ResidualPPOModule,
+        SharedMeanStdFilter,
+        SoccerEnvRunner,
+        policy_mapping,
+    )
+
+    cfg = rllib_config(cfg)
+    _check(cfg)
+    if isinstance(env_runners, bool) or int(env_runners) < 0:
+        raise ConfigError(f"--env-runners must be >= 0, got {env_runners!r}")
+    runners = int(env_runners)
+    k, n_steps = cfg["n_envs"], cfg["n_steps"]
+    norm = cfg["normalize"]
+    norm_obs = norm is not False and (not isinstance(norm, dict) or norm.get("norm_obs", True))
+    clip_obs = float(norm.get("clip_obs", 10.0)) if isinstance(norm, dict) else 10.0
+    ec = env_config(cfg)
+    probe = _probe_spaces(ec)
+    n_learners = probe["learners"]
+    lr = cfg["learning_rate"]
+    if isinstance(lr, str):  # lin_<x>: to 0 at n_timesteps (RLlib counts env steps)
+        x = float(lr[4:])
+        lr = [[0, x], [max(1, cfg["n_timesteps"] // n_learners), 0.0]]
+    model_config = {
+        "fcnet_hiddens": _arch(cfg),
+        "fcnet_activation": _ACTIVATIONS[cfg["policy_kwargs"].get("activation_fn", "tanh")],
+        "head_fcnet_hiddens": [],
+        "vf_share_layers": False,
+        "free_log_std": True,
+        "zero_init_residual": bool(cfg["prior"] is not None and cfg["zero_init_residual"]),
+        "log_std_init": _log_std(cfg),
+    }
+    spec = RLModuleSpec(
+        module_class=ResidualPPOModule,
+        observation_space=gym.spaces.Box(-np.inf, np.inf, (probe["obs_size"],), np.float32),
+        action_space=gym.spaces.Box(-1.0, 1.0, (6,), np.float32),
+        model_config=model_config,
+    )
+    connector = None
+    if norm_obs:
+
+        def connector(env, spaces=None, device=None):
+            return SharedMeanStdFilter(clip_by_value=clip_obs)
+
+    config = (
+        PPOConfig()
+        .environment(env=cfg["env"], env_config=ec, disable_env_checking=True)
+        .env_runners(
+            env_runner_cls=SoccerEnvRunner,
+            num_env_runners=runners,
+            num_envs_per_env_runner=k,
+            rollout_fragment_length=n_steps,
+            env_to_module_connector=connector,
+            num_cpus_per_env_runner=1,
+        )
+        .multi_agent(
+            policies={MODULE_ID},
+            policy_mapping_fn=policy_mapping,
+            policies_to_train=[MODULE_ID],
+        )
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={MODULE_ID: spec}))
+        .training(
+            train_batch_size_per_learner=n_steps * k * max(1, runners),
+            minibatch_size=cfg["batch_size"],
+            num_epochs=cfg["n_epochs"],
+            lr=lr,
+            gamma=cfg["gamma"],
+            lambda_=cfg["gae_lambda"],
+            clip_param=cfg["clip_range"],
+            entropy_coeff=cfg["ent_coef"],
+            vf_loss_coeff=cfg["vf_coef"],
+            grad_clip=cfg["max_grad_norm"],
+            grad_clip_by="global_norm",
+            vf_clip_param=float("inf"),
+            use_kl_loss=False,
+        )
+        .learners(num_learners=0)
+        .callbacks(EpisodeMetrics)
+        .debugging(seed=cfg["seed"], log_level="ERROR")
+    )
+    return config
+
+
+_PROBES: dict[str, dict[str, Any]] = {}
+
+
+def _probe_spaces(ec: Mapping[str, Any]) -> dict[str, Any]:
+    """The learners' observation size and count of the env (one field built here)."""
+    from train.soccer_vec import build_throw_in
+
+    key = repr(sorted((k, repr(v)) for k, v in ec.items() if k != "threads"))
+    if key not in _PROBES:
+        venv = build_throw_in(
+            1,
+            dict(ec["env_kwargs"]),
+            prior=ec["prior"],
+            residual_scale=ec["residual_scale"],
+            randomization=ec["randomization"],
+        )
+        _PROBES[key] = {
+            "obs_size": int(venv.observation_space.shape[0]),
+            "learners": venv.n_learners,
+            "describe": {"observation_size": int(venv.observation_space.shape[0]), **_desc(venv)},
+        }
+        venv.close()
+    return _PROBES[key]
+
+
+def _desc(venv: Any) -> dict[str, Any]:
+    from train.envs import describe
+
+    return describe(venv)
+
+
+def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None) -> bool:
+    """Start (``address=None``) or join (``"auto"``, ``"ray://HOST:PORT"``) Ray; returns
+    whether this call started it (and so should shut it down). An already initialised Ray
+    is used as it is."""
+    import ray
+
+    if ray.is_initialized():
+        return False
+    here = str(Path(__file__).resolve().parents[1])
+    path = os.environ.get("PYTHONPATH", "")
+    if here not in path.split(os.pathsep):  # the workers import train/ and envs/ from here
+        os.environ["PYTHONPATH"] = here + (os.pathsep + path if path else "")
+    kw: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}
+    if address is None:
+        kw.update(
+            num_cpus=max(os.cpu_count() or 1, int(env_runners) + 1),
+            include_dashboard=False,
+            object_store_memory=256 * 1024**2,
+        )
+        if temp_dir is not None:
+            kw["_temp_dir"] = str(temp_dir)
+    else:
+        kw["address"] = address
+    ray.init(**kw)
+    return True
+
+
+def is_rllib_policy_dir(path: str | Path) -> bool:
+    """Whether ``path`` is an RLlib policy folder (or a run folder whose ``best/`` is)."""
+    p = Path(path)
+    if (p / ALGORITHM).is_dir() and (p / METADATA).is_file():
+        return True
+    return (p / "best" / ALGORITHM).is_dir() and (p / "best" / METADATA).is_file()
+
+
+# --------------------------------------------------------------------------- the run
+
+
+def _learner_module(algo: Any):
+    from train.rllib_env import MODULE_ID
+
+    learner = getattr(algo.learner_group, "_learner", None)
+    if learner is not None:
+        return learner.module[MODULE_ID]
+    return algo.get_module(MODULE_ID)
+
+
+def _filter_state(algo: Any) -> dict | None:
+    """The merged :class:`~train.rllib_env.SharedMeanStdFilter` state of the local env
+    runner (None without one)."""
+    from train.rllib_env import SharedMeanStdFilter
+
+    runner = algo.env_runner
+    pipe = getattr(runner, "_env_to_module", None)
+    if pipe is None:
+        return None
+    for piece in pipe.connectors:
+        if isinstance(piece, SharedMeanStdFilter):
+            return piece.get_state()
+    return None
+
+
+def make_act(module: Any, filter_state: Mapping | None):
+    """``act(obs (n, size)) -> actions (n, 6)``: the module's deterministic action (the
+    Gaussian's mean) on observations through the frozen filter, clipped to [-1, 1]."""
+    import torch
+
+    from train.rllib_env import filter_arrays
+
+    if filter_state is not None:
+        mean, std, clip = filter_arrays(filter_state)
+    n_act = 6
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, np.float64)
+        if filter_state is not None:
+            x = (x - mean) / std
+            if clip is not None:
+                x = np.clip(x, -clip, clip)
+        with torch.no_grad():
+            out = module.forward_inference({"obs": torch.as_tensor(x, dtype=torch.float32)})
+        mu = out["action_dist_inputs"][:, :n_act].numpy()
+        return np.clip(mu, -1.0, 1.0).astype(np.float32)
+
+    return act
+
+
+class _RLlibRecorder(_Recorder):
+    """The SB3 recorder's evaluations (eval.csv, classical.json, best/) of an RLlib policy."""
+
+    def evaluate_act(self, act, steps: int, writer: Any, save_best) -> dict[str, float]:
+        if not self.enabled:
+            return {}
+        summary, _ = self._episodes(act, self.cfg["prior"])
+        self.last_steps = steps
+        row = {"steps": steps, "wall_s": round(time.monotonic() - self.t0, 3), **summary}
+        for k, v in (self.classical or {}).items():
+            row[f"classical_{k}"] = v
+        path = self.run / "eval.csv"
+        new = not path.exists()
+        with open(path, "a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")
+            if new:
+                w.writeheader()
+            w.writerow(row)
+        if writer is not None:
+            for k, v in summary.items():
+                writer.add_scalar(f"eval/{k}", v, steps)
+            for k, v in (self.classical or {}).items():
+                writer.add_scalar(f"eval/classical_{k}", v, steps)
+            writer.flush()
+        ret = summary["return"]
+        key = (summary["success_rate"], ret if not math.isnan(ret) else -math.inf)
+        if self.best is None or key > self.best:
+            self.best = key
+            save_best(summary)
+        return summary
+
+
+def _versions() -> dict[str, str]:
+    import platform
+
+    import gymnasium
+    import mujoco
+    import ray
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "ray": ray.__version__,
+        "gymnasium": gymnasium.__version__,
+        "mujoco": mujoco.__version__,
+    }
+
+
+def _metadata(cfg: Mapping[str, Any], env_runners: int) -> dict[str, Any]:
+    from envs.priors import residual_scales
+    from host.action import ACTION_NAMES
+    from train.rllib_env import MODULE_ID
+
+    probe = _probe_spaces(env_config(cfg))
+    return {
+        "env_id": cfg["env"],
+        "env_kwargs": dict(cfg["env_kwargs"]),
+        "fields": cfg["n_envs"],
+        "algo": "ppo",
+        "engine": ENGINE,
+        "module_id": MODULE_ID,
+        "env_runners": int(env_runners),
+        **probe["describe"],
+        "action_names": list(ACTION_NAMES),
+        "prior": cfg["prior"],
+        "residual_scale": residual_scales(cfg["residual_scale"]).tolist(),
+        "normalize": rllib_config(cfg)["normalize"] is not False,
+        "domain_randomization": cfg["domain_randomization"],
+        "seed": cfg["seed"],
+        "versions": _versions(),
+        "git_commit": _git_commit(),
+    }
+
+
+def save_rllib_policy_dir(folder: Path, algo: Any, cfg: Mapping[str, Any], meta) -> None:
+    """A policy folder: ``algorithm/`` (RLlib's checkpoint), metadata, config; written
+    beside and renamed into place."""
+    tmp = folder.with_name(folder.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    algo.save_to_path(str((tmp / ALGORITHM).resolve()))
+    (tmp / METADATA).write_text(json.dumps(dict(meta), indent=2) + "\n")
+    dump_config(cfg, tmp / CONFIG)
+    if folder.exists():
+        shutil.rmtree(folder)
+    tmp.rename(folder)
+
+
+def latest_rllib_checkpoint(run: Path) -> Path:
+    found = []
+    for d in (run / CHECKPOINTS).glob("step_*"):
+        tail = d.name[5:]
+        if d.is_dir() and tail.isdigit() and (d / ALGORITHM).is_dir():
+            found.append((int(tail), d))
+    if not found:
+        raise RunFolderError(f"--resume: {str(run)!r} has no RLlib checkpoint to resume from")
+    return max(found)[1]
+
+
+def _scalars(result: Mapping[str, Any], prefix: str = "") -> dict[str, float]:
+    out: dict[str, float] = {}
+    for k, v in result.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_scalars(v, key + "/"))
+        elif isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool):
+            if math.isfinite(float(v)):
+                out[key] = float(v)
+    return out
+
+
+def train_rllib(
+    cfg: dict[str, Any] | None,
+    out: str | Path,
+    resume: bool = False,
+    steps: int | None = None,
+    address: str | None = None,
+    env_runners: int = 2,
+    progress: bool = True,
+    ray_temp_dir: str | None = None,
+    log=print,
+) -> int:
+    """Train ``cfg`` on RLlib into the run folder ``out`` (or continue it: ``resume``, with
+    ``steps`` a new total); returns 0, or 130 after Ctrl-C (a checkpoint saved).
+
+    Raises:
+        ConfigError: a bad config or one RLlib cannot honour, an occupied run folder,
+            nothing to resume.
+    """
+    import ray
+    import torch
+    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
+
+    run = Path(out)
+    t0 = time.monotonic()
+    if resume:
+        if not (run / CONFIG).exists():
+            raise RunFolderError(f"--resume: {str(run)!r} holds no run (no {CONFIG})")
+        saved = load_config(run / CONFIG)
+        old_meta = json.loads((run / METADATA).read_text()) if (run / METADATA).exists() else {}
+        if old_meta.get("engine") != ENGINE:
+            raise RunFolderError(
+                f"--resume: {str(run)!r} is not an RLlib run (resume it without --engine rllib)"
+            )
+        if cfg is not None:
+            for key in ("env", "algo"):
+                if cfg.get(key) is not None and cfg[key] != saved[key]:
+                    raise RunFolderError(
+                        f"--{key}: {cfg[key]!r} differs from the run's {saved[key]!r}"
+                    )
+        cfg = saved
+        if steps is not None:
+            cfg["n_timesteps"] = steps
+        ckpt = latest_rllib_checkpoint(run)
+    else:
+        assert cfg is not None
+        check_run_folder(run)
+        ckpt = None
+    config = ppo_config(cfg, env_runners)  # refuses what RLlib cannot do, before Ray starts
+    torch.set_num_threads(cfg["threads"])
+    started = start_ray(address, env_runners, ray_temp_dir)
+    try:
+        algo = config.build_algo()
+        try:
+            return _loop(
+                algo,
+                cfg,
+                run,
+                ckpt,
+                env_runners,
+                t0,
+                progress,
+                log,
+                ENV_RUNNER_RESULTS,
+                NUM_ENV_STEPS_SAMPLED,
+            )
+        finally:
+            algo.stop()
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, er_key, sampled_key) -> int:
+    from torch.utils.tensorboard import SummaryWriter
+
+    n_learners = _probe_spaces(env_config(cfg))["learners"]
+    metadata = _metadata(cfg, env_runners)
+    if ckpt is None:
+        run.mkdir(parents=True, exist_ok=True)
+        dump_config(cfg, run / CONFIG)
+        done_before, wall_before, env_steps_before = 0, 0.0, 0
+    else:
+        old = json.loads((ckpt / METADATA).read_text())
+        for key in ("env_id", "observation_size", "action_names", "prior", "residual_scale"):
+            if old.get(key) != metadata[key]:
+                raise RunFolderError(
+                    f"--resume: checkpoint {str(ckpt)!r} has {key} {old.get(key)!r}, the "
+                    f"run's env has {metadata[key]!r}"
+                )
+        algo.restore_from_path(str((ckpt / ALGORITHM).resolve()))
+        done_before = int(old["steps"])
+        env_steps_before = int(old.get("env_steps", done_before // n_learners))
+        wall_before = float(old.get("wall_s", 0.0))
+        log(f"resuming {str(run)!r} from {ckpt.name} ({done_before} steps)")
+    state = {"steps": done_before, "env_steps": env_steps_before}
+
+    def meta(status: str) -> dict[str, Any]:
+        return {
+            **metadata,
+            "steps": int(state["steps"]),
+            "env_steps": int(state["env_steps"]),
+            "wall_s": round(wall_before + time.monotonic() - t0, 3),
+            "status": status,
+        }
+
+    def write_meta(status: str) -> None:
+        (run / METADATA).write_text(json.dumps(meta(status), indent=2) + "\n")
+
+    def checkpoint(status: str) -> Path:
+        folder = run / CHECKPOINTS / f"step_{state['steps']}"
+        save_rllib_policy_dir(folder, algo, cfg, meta(status))
+        return folder
+
+    write_meta("running")
+    writer = SummaryWriter(str(run / "tb" / "RLlib_PPO"))
+    recorder = _RLlibRecorder(run, cfg, metadata, t0 - wall_before)
+    recorder.classical_once()
+
+    def evaluate() -> dict[str, float]:
+        act = make_act(_learner_module(algo), _filter_state(algo))
+
+        def save_best(summary):
+            m = {**meta("running"), "evaluation": {**summary, "steps": state["steps"]}}
+            save_rllib_policy_dir(run / "best", algo, cfg, m)
+
+        return recorder.evaluate_act(act, state["steps"], writer, save_best)
+
+    if ckpt is None:
+        evaluate()  # step 0: the classical skill in residual mode
+        checkpoint("running")
+    next_eval = (state["steps"] // cfg["eval_freq"] + 1) * cfg["eval_freq"]
+    next_ckpt = (state["steps"] // cfg["checkpoint_freq"] + 1) * cfg["checkpoint_freq"]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg["n_timesteps"], initial=state["steps"], unit="step")
+        bar.set_description(f"rllib ppo {cfg['env']}")
+    interrupted = False
+    restore = _interruptible()
+    try:
+        while state["steps"] < cfg["n_timesteps"]:
+            result = algo.train()
+            # this iteration's env steps (RLlib's lifetime counter is restored on resume too)
+            state["env_steps"] += int(result[er_key][sampled_key])
+            state["steps"] = state["env_steps"] * n_learners
+            for k, v in _scalars(result).items():
+                writer.add_scalar(k, v, state["steps"])
+            if bar is not None:
+                bar.update(state["steps"] - bar.n)
+            n = state["steps"]
+            if n >= next_eval and n < cfg["n_timesteps"]:
+                next_eval = (n // cfg["eval_freq"] + 1) * cfg["eval_freq"]
+                s = evaluate()
+                if bar is not None and s:
+                    bar.set_postfix(success=f"{s['success_rate']:.2f}")
+            if n >= next_ckpt:
+                next_ckpt = (n // cfg["checkpoint_freq"] + 1) * cfg["checkpoint_freq"]
+                checkpoint("running")
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        restore()
+        if bar is not None:
+            bar.close()
+    if interrupted:
+        folder = checkpoint("interrupted")
+        write_meta("interrupted")
+        writer.close()
+        log(
+            f"interrupted at {state['steps']} steps: checkpoint {str(folder)!r}; continue "
+            f"with: dragons train --engine rllib --resume {str(run)!r}",
+            file=sys.stderr,
+        )
+        return 130
+    final_eval = evaluate()
+    checkpoint("done")
+    final_meta = {**meta("done"), "evaluation": {**final_eval, "steps": state["steps"]}}
+    save_rllib_policy_dir(run / "final", algo, cfg, final_meta)
+    if not recorder.enabled:
+        save_rllib_policy_dir(run / "best", algo, cfg, final_meta)
+    write_meta("done")
+    writer.close()
+    _plot(run)
+    log(
+        f"trained {state['steps'] - done_before} steps ({state['steps']} in all) on RLlib in "
+        f"{time.monotonic() - t0:.1f} s: {str(run)!r}"
+    )
+    return 0
