@@ -756,6 +756,16 @@ BENCHES: dict[str, Callable[[int], list[Row]]] = {
 }
 
 
+def _bench_rllib(repeats: int) -> list[Row]:
+    """:func:`baselines.bench_rllib.bench_rllib` (ray imported there, on use)."""
+    from baselines.bench_rllib import bench_rllib
+
+    return bench_rllib(repeats)
+
+
+BENCHES["rllib"] = _bench_rllib
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     parser.add_argument(

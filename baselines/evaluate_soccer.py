@@ -151,6 +151,10 @@ def is_policy_dir(player: str) -> bool:
         return False
     if is_export_dir(player):
         return True
+    from train.rllib_trainer import is_rllib_policy_dir
+
+    if is_rllib_policy_dir(player):  # dragons train --engine rllib
+        return True
     try:
         resolve_policy_dir(player)
     except CheckpointError:
@@ -160,8 +164,9 @@ def is_policy_dir(player: str) -> bool:
 
 def _load_folder(player: str, team: str, agents: list[str], scenario: str):
     """The :class:`train.policy.PolicyDir` of a team's policy folder (or the
-    :class:`host.policy_runtime.ExportedPolicy` of an export folder, run by onnxruntime),
-    checked to fit.
+    :class:`host.policy_runtime.ExportedPolicy` of an export folder, run by onnxruntime,
+    or the :class:`train.rllib_policy.RLlibPolicy` of an RLlib policy folder), checked to
+    fit.
 
     Raises:
         UsageError: not a throw-in shared policy, another scenario, learners or robots the
@@ -170,9 +175,17 @@ def _load_folder(player: str, team: str, agents: list[str], scenario: str):
     from host.policy_runtime import PolicyMismatch, is_export_dir, load_exported
     from train.checkpoint import CheckpointError
     from train.policy import load_policy_dir
+    from train.rllib_trainer import is_rllib_policy_dir
 
     try:
-        policy = load_exported(player) if is_export_dir(player) else load_policy_dir(player)
+        if is_export_dir(player):
+            policy = load_exported(player)
+        elif is_rllib_policy_dir(player):  # an RLlib policy folder: its RLModule
+            from train.rllib_policy import load_rllib_policy
+
+            policy = load_rllib_policy(player)
+        else:
+            policy = load_policy_dir(player)
     except (CheckpointError, PolicyMismatch) as exc:
         raise UsageError(f"--skill: {exc}") from exc
     meta = policy.metadata

@@ -48,7 +48,9 @@ def resolve_rllib_policy_dir(path: str | Path) -> Path:
 
 class RLlibPolicy:
     """A loaded RLlib policy folder: ``metadata``, ``module`` (the RLModule on the CPU),
-    ``filter_state`` (the shared filter's state, or None) and ``predict(obs)``."""
+    ``filter_state`` (the shared filter's state, or None), ``predict(obs)`` (deterministic
+    actions (n, 6)) and, as :class:`train.policy.PolicyDir`, ``env_id``, ``prior`` and
+    ``residual_scale``."""
 
     def __init__(self, path: Path, metadata: dict[str, Any], module: Any, filter_state):
         self.path, self.metadata, self.module, self.filter_state = (
@@ -60,6 +62,18 @@ class RLlibPolicy:
         from train.rllib_trainer import make_act
 
         self.predict = make_act(module, filter_state)
+
+    @property
+    def env_id(self) -> str:
+        return self.metadata["env_id"]
+
+    @property
+    def prior(self) -> str | None:
+        return self.metadata.get("prior")
+
+    @property
+    def residual_scale(self) -> list[float]:
+        return list(self.metadata["residual_scale"])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.predict(obs)

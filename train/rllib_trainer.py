@@ -201,6 +201,12 @@ def ppo_config(cfg: Mapping[str, Any], env_runners: int = 2):
         raise ConfigError(f"--env-runners must be >= 0, got {env_runners!r}")
     runners = int(env_runners)
     k, n_steps = cfg["n_envs"], cfg["n_steps"]
+    if cfg["batch_size"] > n_steps * k * max(1, runners):
+        raise ConfigError(
+            f"--engine rllib: key 'batch_size' ({cfg['batch_size']}) must be at most n_steps x "
+            f"n_envs x env runners ({n_steps} x {k} x {max(1, runners)}: RLlib's "
+            "train_batch_size_per_learner in env steps)"
+        )
     norm = cfg["normalize"]
     norm_obs = norm is not False and (not isinstance(norm, dict) or norm.get("norm_obs", True))
     clip_obs = float(norm.get("clip_obs", 10.0)) if isinstance(norm, dict) else 10.0
@@ -650,7 +656,8 @@ def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, er_key, sampled_
             state["env_steps"] += int(result[er_key][sampled_key])
             state["steps"] = state["env_steps"] * n_learners
             for k, v in _scalars(result).items():
-                writer.add_scalar(k, v, state["steps"])
+                if not k.startswith("config/"):
+                    writer.add_scalar(k, v, state["steps"])
             if bar is not None:
                 bar.update(state["steps"] - bar.n)
             n = state["steps"]

@@ -57,27 +57,36 @@ def _ray_processes(temp_dir: str) -> list[int]:
 
 @pytest.fixture
 def local_ray(tmp_path_factory):
-    """A local Ray instance of RUNNERS + 1 logical CPUs, its temp dir under pytest's (short:
-    Ray's unix sockets live there, and a socket path must stay under 107 characters); no
-    Ray process is left at the end."""
+    """A local Ray instance of RUNNERS + 1 logical CPUs, its temp dir under pytest's; no Ray
+    process is left at the end. Ray's unix sockets live in its temp dir, 64 characters
+    below it at most (``session_<date>_<time>_<us>_<pid>/sockets/plasma_store``), and a
+    socket path must stay under 108: a longer pytest dir is reached through a short
+    symlink in /tmp (removed at the end; the files stay under pytest's dir)."""
     temp = tmp_path_factory.mktemp("r")
-    assert len(str(temp)) + 64 < 107, f"Ray temp dir {temp} too long for its sockets"
+    link = None
+    if len(str(temp)) + 64 > 100:
+        link = f"/tmp/rt{os.getpid()}_{temp.name}"
+        os.symlink(temp, link)
+    where = link or str(temp)
     ray.init(
         num_cpus=RUNNERS + 1,
         include_dashboard=False,
         object_store_memory=128 * 1024**2,
-        _temp_dir=str(temp),
+        _temp_dir=where,
         log_to_driver=False,
         logging_level="ERROR",
     )
     try:
-        yield str(temp)
+        yield where
     finally:
         ray.shutdown()
-        deadline = time.monotonic() + 20
-        while _ray_processes(str(temp)) and time.monotonic() < deadline:
+        deadline = time.monotonic() + 60
+        while _ray_processes(where) and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert _ray_processes(str(temp)) == [], "Ray processes left running"
+        left = _ray_processes(where)
+        if link is not None:
+            os.unlink(link)
+        assert left == [], f"Ray processes left running: {left}"
 
 
 def _pushes(run_policy: Path) -> int:
@@ -91,9 +100,9 @@ def test_rllib_trains_resumes_and_exports(tmp_path, local_ray):
     import onnxruntime as ort
 
     from baselines.cli import main
+    from baselines.evaluate_soccer import evaluate_soccer
     from host.policy_runtime import load_exported
     from train.rllib_policy import load_rllib_policy
-    from train.soccer_vec import evaluate_throw_in
 
     cfg = tmp_path / "ppo.yml"
     cfg.write_text(yaml.safe_dump({ENV_ID: BLOCK}))
@@ -154,11 +163,10 @@ def test_rllib_trains_resumes_and_exports(tmp_path, local_ray):
         host = load_exported(out, runtime=runtime)
         host.check(55, "circle_pass", exported["residual_scale"], env_id=ENV_ID)
         assert np.abs(host.act(obs) - want).max() <= 1e-5
-    # the host runtime plays the RLModule's episodes
-    kw = {"reward_time_weight": -0.1, "max_frames": 90}
-    scale = exported["residual_scale"]
-    a = evaluate_throw_in(policy.predict, 2, 7, kw, residual_scale=scale)
-    b = evaluate_throw_in(load_exported(out).act, 2, 7, kw, residual_scale=scale)
+    # dragons evaluate: the export through the host's runtime plays the RLModule's episodes
+    kw = {"max_frames": 90}
+    res = evaluate_soccer([f"blue={run / 'final'}", f"blue={out}"], 2, 3, kw, progress=False)
+    a, b = res.values()
     assert a["per_episode"] == b["per_episode"]
 
 
