@@ -35,7 +35,9 @@ into it (``Algorithm.restore_from_path``). Ctrl-C saves a checkpoint and returns
 
 **Ray.** ``address=None`` starts a local Ray instance (``num_cpus`` = max(cores, runners +
 1) logical CPUs: the learner runs in this process, each env runner in its own; dashboard
-off; a small object store); ``"auto"`` or ``"ray://HOST:PORT"`` joins a cluster.
+off; a small object store; workers at nice 0, not Ray's default 15, unless
+``RAY_worker_niceness`` says otherwise); ``"auto"`` or ``"ray://HOST:PORT"`` joins a
+cluster (its own settings).
 """
 
 from __future__ import annotations
@@ -322,6 +324,9 @@ def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None
         os.environ["PYTHONPATH"] = here + (os.pathsep + path if path else "")
     kw: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}
     if address is None:
+        # Ray runs its workers at nice 15 by default: on a shared machine the env runners,
+        # which do the sampling, would yield to every other job while the learner does not
+        os.environ.setdefault("RAY_worker_niceness", "0")
         kw.update(
             num_cpus=max(os.cpu_count() or 1, int(env_runners) + 1),
             include_dashboard=False,
