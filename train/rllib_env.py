@@ -6,10 +6,11 @@ observation filter and the residual PPO module. Needs the ``scale`` extra (``ray
 steps a :class:`~ray.rllib.env.vector.vector_multi_agent_env.VectorMultiAgentEnv` of
 ``num_envs_per_env_runner`` sub-envs; its own vectoriser (``SyncVectorMultiAgentEnv``) would
 hold one single-field core per sub-env. :class:`SoccerFieldsVectorEnv` is one instead that
-holds **one batched core of K fields** (:func:`train.soccer_vec.build_throw_in`, the SB3
-trainer's env: the same priors, learners, rewards and randomisation): sub-env ``i`` is field
-``i``, its agents the learners (``blue_0``, ``blue_1``, ``blue_2``); the scripted robots
-(yellow) stay inside the core. Each field's episode is an RLlib episode of its own
+holds **one batched core of K fields** (the SB3 trainer's env, :data:`train.envs.
+ENV_BUILDERS`, for the throw-in :func:`train.soccer_vec.build_throw_in`: the same priors,
+learners, rewards and randomisation): sub-env ``i`` is field ``i``, its agents the learners
+(the throw-in's ``blue_0``, ``blue_1``, ``blue_2``; a skill env's one robot, ``blue_0``); the
+scripted robots (yellow) stay inside the core. Each field's episode is an RLlib episode of its own
 (``terminated`` and ``truncated`` kept apart: the horizon ``max_frames`` truncates and
 bootstraps).
 
@@ -85,31 +86,47 @@ class _Field(MultiAgentEnv):
         raise RuntimeError("a field is stepped by SoccerFieldsVectorEnv")
 
 
+SKILL_AGENT = "blue_0"
+"""The agent id of a skill env's one robot (CirclePass-v0, DynamicKick-v0)."""
+
+
+def build_fields(n_fields: int, env_config: Mapping[str, Any]):
+    """The SB3 trainer's ``VecEnv`` of ``env_config["env_id"]`` on ``n_fields`` fields
+    (:data:`train.envs.ENV_BUILDERS`) and its learners (the throw-in's, or
+    :data:`SKILL_AGENT`)."""
+    from train.envs import ENV_BUILDERS
+
+    venv = ENV_BUILDERS[env_config["env_id"]](
+        int(n_fields),
+        dict(env_config.get("env_kwargs") or {}),
+        prior=env_config.get("prior"),
+        residual_scale=env_config.get("residual_scale"),
+        randomization=env_config.get("randomization"),
+    )
+    inner = venv
+    while not hasattr(inner, "learners") and hasattr(inner, "venv"):
+        inner = inner.venv
+    learners = list(getattr(inner, "learners", [SKILL_AGENT]))
+    return venv, learners
+
+
 class SoccerFieldsVectorEnv(VectorMultiAgentEnv):
     """K fields of one batched core as RLlib's vector multi-agent env (module docstring).
 
     Args:
         n_fields: K.
-        env_config: ``env_kwargs``, ``prior``, ``residual_scale``, ``randomization`` (an
-            :class:`envs.sim_config.RandomizationConfig` or None), as the SB3 trainer's
-            builder (:func:`train.soccer_vec.build_throw_in`).
+        env_config: ``env_id`` (a trainable env: the throw-in, or a skill env whose one
+            robot is :data:`SKILL_AGENT`), ``env_kwargs``, ``prior``, ``residual_scale``,
+            ``randomization`` (an :class:`envs.sim_config.RandomizationConfig` or None), as
+            the SB3 trainer's builder (:data:`train.envs.ENV_BUILDERS`).
     """
 
     metadata = {"autoreset_mode": "next_step"}
 
     def __init__(self, n_fields: int, env_config: Mapping[str, Any]) -> None:
-        from train.soccer_vec import build_throw_in
-
-        self.venv = venv = build_throw_in(
-            int(n_fields),
-            dict(env_config.get("env_kwargs") or {}),
-            prior=env_config.get("prior"),
-            residual_scale=env_config.get("residual_scale"),
-            randomization=env_config.get("randomization"),
-        )
-        self.num_envs = k = venv.n_fields
-        self.agents = list(venv.learners)
-        self.n_learners = n = venv.n_learners
+        self.venv, self.agents = venv, agents = build_fields(n_fields, env_config)
+        self.n_learners = n = len(agents)
+        self.num_envs = k = venv.num_envs // n
         obs_space, act_space = venv.observation_space, venv.action_space
         self.envs = [_Field(self.agents, obs_space, act_space) for _ in range(k)]
         self.single_observation_spaces = dict.fromkeys(self.agents, obs_space)
@@ -168,11 +185,9 @@ class SoccerFieldsVectorEnv(VectorMultiAgentEnv):
                 )
                 out_term.append({**dict.fromkeys(agents, not truncated), "__all__": not truncated})
                 out_trunc.append({**dict.fromkeys(agents, truncated), "__all__": truncated})
-                first = {
-                    "success": float(bool(info["success"])),
-                    "outcome": str(info["outcome"]),
-                    "frame": int(info["frame"]),
-                }
+                first = {"success": float(bool(info.get("success", False)))}
+                if "frame" in info:
+                    first["frame"] = int(info["frame"])
                 out_info.append({a: (first if l == 0 else {}) for l, a in enumerate(agents)})
             else:
                 out_obs.append(self._dicts(obs, i))
@@ -294,13 +309,14 @@ class ResidualPPOModule(DefaultPPOTorchRLModule):
 
 
 class EpisodeMetrics(RLlibCallback):
-    """Per-field episode outcomes into RLlib's metrics (``throw_in/success_rate``,
-    ``throw_in/episode_frames``)."""
+    """Per-field episode outcomes into RLlib's metrics (``episode/success_rate``,
+    ``episode/frames``)."""
 
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs) -> None:
         if metrics_logger is None:
             return
         for info in episode.get_infos(-1).values():
             if "success" in info:
-                metrics_logger.log_value("throw_in/success_rate", info["success"], window=100)
-                metrics_logger.log_value("throw_in/episode_frames", info["frame"], window=100)
+                metrics_logger.log_value("episode/success_rate", info["success"], window=100)
+            if "frame" in info:
+                metrics_logger.log_value("episode/frames", info["frame"], window=100)

@@ -1,6 +1,7 @@
-"""``dragons train --engine rllib``: the throw-in's PPO with parameter sharing on Ray RLlib
-(new API stack), from the same YAML block as the SB3 run, into a run folder of the same
-layout. Needs the ``scale`` extra (``pip install -e .[scale]``).
+"""``dragons train --engine rllib``: PPO on Ray RLlib (new API stack), from the same YAML
+block as the SB3 run, into a run folder of the same layout: the throw-in with parameter
+sharing over ``ssl_soccer_v0`` (one module for the blue learners), and the skill envs (one
+robot per field). Needs the ``scale`` extra (``pip install -e .[scale]``).
 
 **Config.** :func:`ppo_config` maps the resolved config (:mod:`train.config`) onto RLlib's
 ``PPOConfig``; the block's ``rllib`` mapping (same keys, validated) replaces keys for this
@@ -11,9 +12,10 @@ penalty), ``normalize.norm_reward`` (RLlib has no return normalisation),
 ``device`` other than cpu and ``policy_kwargs`` other than ``net_arch``, ``activation_fn``
 and ``log_std_init``. The mapping, per iteration of ``R`` env runners of ``K = n_envs``
 fields each: ``rollout_fragment_length = n_steps`` per field, so
-``train_batch_size_per_learner = n_steps * K * R`` env steps (``* L`` learner samples, L =
-3 learners: R times SB3's rollout), ``minibatch_size = batch_size``, ``num_epochs = n_epochs``,
-``lr`` (``lin_<x>``: RLlib's piecewise schedule to 0 at ``n_timesteps``), ``gamma``,
+``train_batch_size_per_learner = n_steps * K * R`` env steps (``* L`` learner samples, L
+the learners per field, 3 in the throw-in, 1 in a skill env: R times SB3's rollout),
+``minibatch_size = batch_size``, ``num_epochs = n_epochs``, ``lr`` (``lin_<x>``: RLlib's
+piecewise schedule to 0 at ``n_timesteps``), ``gamma``,
 ``lambda_ = gae_lambda``, ``clip_param = clip_range``, ``entropy_coeff = ent_coef``,
 ``vf_loss_coeff = vf_coef``, ``grad_clip = max_grad_norm`` (global norm), no value clip and
 no KL loss (as SB3), ``seed``; ``normalize.norm_obs`` -> :class:`train.rllib_env.
@@ -84,7 +86,6 @@ ENGINE = "rllib"
 ALGORITHM = "algorithm"
 """The RLlib checkpoint inside an RLlib policy folder."""
 
-SUPPORTED_ENVS = ("ssl_soccer_v0-throw_in",)
 _POLICY_KWARGS = ("net_arch", "activation_fn", "log_std_init")
 _ACTIVATIONS = {"tanh": "tanh", "relu": "relu", "elu": "elu", "gelu": "gelu"}
 
@@ -109,11 +110,6 @@ def _refuse(key: str, why: str) -> ConfigError:
 def _check(cfg: Mapping[str, Any]) -> None:
     if cfg["algo"] != "ppo":
         raise ConfigError(f"--engine rllib: algo {cfg['algo']!r} is not supported (ppo only)")
-    if cfg["env"] not in SUPPORTED_ENVS:
-        raise ConfigError(
-            f"--engine rllib: env {cfg['env']!r} is not supported; supported: "
-            f"{list(SUPPORTED_ENVS)} (parameter sharing over ssl_soccer_v0)"
-        )
     if cfg["target_kl"] is not None:
         raise _refuse(
             "target_kl",
@@ -169,6 +165,7 @@ def _log_std(cfg: Mapping[str, Any]) -> list[float]:
 def env_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The env runners' ``env_config`` (:class:`train.rllib_env.SoccerFieldsVectorEnv`)."""
     return {
+        "env_id": cfg["env"],
         "env_kwargs": dict(cfg["env_kwargs"]),
         "prior": cfg["prior"],
         "residual_scale": cfg["residual_scale"],
@@ -284,20 +281,14 @@ _PROBES: dict[str, dict[str, Any]] = {}
 
 def _probe_spaces(ec: Mapping[str, Any]) -> dict[str, Any]:
     """The learners' observation size and count of the env (one field built here)."""
-    from train.soccer_vec import build_throw_in
+    from train.rllib_env import build_fields
 
     key = repr(sorted((k, repr(v)) for k, v in ec.items() if k != "threads"))
     if key not in _PROBES:
-        venv = build_throw_in(
-            1,
-            dict(ec["env_kwargs"]),
-            prior=ec["prior"],
-            residual_scale=ec["residual_scale"],
-            randomization=ec["randomization"],
-        )
+        venv, learners = build_fields(1, ec)
         _PROBES[key] = {
             "obs_size": int(venv.observation_space.shape[0]),
-            "learners": venv.n_learners,
+            "learners": len(learners),
             "describe": {"observation_size": int(venv.observation_space.shape[0]), **_desc(venv)},
         }
         venv.close()

@@ -17,6 +17,7 @@ import yaml
 ray = pytest.importorskip("ray", reason="the scale extra (pip install -e .[scale])")
 
 ENV_ID = "ssl_soccer_v0-throw_in"
+CP = "RoboDragons/CirclePass-v0"
 RUNNERS = 2
 # a rollout: 32 steps x 2 fields x 2 runners = 128 env steps = 384 learner samples
 BLOCK = {
@@ -55,7 +56,7 @@ def _ray_processes(temp_dir: str) -> list[int]:
     return out
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def local_ray(tmp_path_factory):
     """A local Ray instance of RUNNERS + 1 logical CPUs, its temp dir under pytest's; no Ray
     process is left at the end. Ray's unix sockets live in its temp dir, 64 characters
@@ -183,7 +184,61 @@ def test_rllib_refuses_what_it_cannot_map(tmp_path):
         ppo_config({**bare, "target_kl": None}, 1)
     with pytest.raises(ConfigError, match="'policy_kwargs.ortho_init'"):
         ppo_config({**cfg, "policy_kwargs": {"ortho_init": True}}, 1)
+    ppo_config(load_config(None, CP, "ppo"), 1)  # the skill envs' blocks map too
     with pytest.raises(ConfigError, match="not supported"):
-        ppo_config(load_config(None, "RoboDragons/CirclePass-v0", "ppo"), 1)
+        ppo_config(load_config(None, CP, "sac"), 1)
     with pytest.raises(ConfigError, match="unknown key 'buffer_size'"):
         ppo_config({**cfg, "rllib": {"buffer_size": 10}}, 1)
+
+
+def test_rllib_skill_policy_runs_in_the_host(tmp_path, local_ray):
+    """A skill env (one robot per field) trains on RLlib too, here with the sampling in the
+    driver (0 env runners); its export drives the host's ResidualSkill (the free kick)."""
+    from baselines.cli import main
+    from baselines.host_freekick import host_episode
+    from host.policy_runtime import load_exported
+    from host.soccer import ResidualSkill, Soccer
+    from train.rllib_policy import load_rllib_policy
+
+    block = {
+        "n_envs": 4,
+        "n_timesteps": 128,
+        "prior": "circle_pass",
+        "residual_scale": [0.3, 0.3, 0.3, 2.0, 0.0, 0.0],
+        "policy_kwargs": {"net_arch": [16, 16]},
+        "normalize": {"norm_obs": True, "norm_reward": False},
+        "n_steps": 32,
+        "batch_size": 64,
+        "n_epochs": 1,
+        "eval_freq": 100_000,
+        "eval_episodes": 2,
+        "checkpoint_freq": 100_000,
+        "env_kwargs": {"max_episode_seconds": 0.5},
+    }
+    cfg = tmp_path / "ppo.yml"
+    cfg.write_text(yaml.safe_dump({CP: block}))
+    run, out = tmp_path / "run", tmp_path / "export"
+    argv = ["train", "--engine", "rllib", "--config", str(cfg), "--env-runners", "0"]
+    assert main([*argv, "--out", str(run), "--no-progress"]) == 0
+    assert main(["export", str(run), "--out", str(out)]) == 0
+    exported = load_exported(out)
+    assert exported.metadata["observation_blocks"][-1] == ["prior", 6]
+    obs = np.random.default_rng(1).normal(0.0, 1.0, (500, exported.size)).astype(np.float32)
+    want = load_rllib_policy(run).predict(obs)
+    assert np.abs(exported.act(obs) - want).max() <= 1e-5
+    assert isinstance(Soccer(policy=exported).residual, ResidualSkill)  # checks the fit
+
+    class Counting:  # the export, counting the host's decisions
+        def __init__(self, inner):
+            self.inner, self.calls = inner, 0
+
+        def __getattr__(self, name):
+            return getattr(self.inner, name)
+
+        def act(self, o):
+            self.calls += 1
+            return self.inner.act(o)
+
+    counted = Counting(exported)
+    host_episode(3, 60, policy=counted)  # the free kick over loopback, the host's loop
+    assert counted.calls > 0

@@ -42,6 +42,9 @@ RoboDragons/CirclePass-v0:
   domain_randomization: typical
   checkpoint_freq: 524288
   threads: 1
+  rllib:  # dragons train --engine rllib: as the throw-in's
+    target_kl: null
+    normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
 
 RoboDragons/DynamicKick-v0:
   # as CirclePass-v0's; trained over the kick table's angles and its faster balls (the
@@ -82,6 +85,9 @@ RoboDragons/DynamicKick-v0:
   domain_randomization: typical
   checkpoint_freq: 524288
   threads: 1
+  rllib:  # dragons train --engine rllib: as the throw-in's
+    target_kl: null
+    normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
 
 ssl_soccer_v0-throw_in:
   # parameter sharing (train/soccer_vec.py): n_envs counts FIELDS; each gives 3 sub-envs
