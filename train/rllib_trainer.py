@@ -327,7 +327,12 @@ def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None
             kw["_temp_dir"] = str(temp_dir)
     else:
         kw["address"] = address
-    ray.init(**kw)
+    try:
+        ray.init(**kw)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        if address is None:
+            raise
+        raise ConfigError(f"--address {address!r}: {exc}") from exc
     return True
 
 
@@ -525,7 +530,6 @@ def train_rllib(
     """
     import ray
     import torch
-    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
 
     run = Path(out)
     t0 = time.monotonic()
@@ -558,18 +562,7 @@ def train_rllib(
     try:
         algo = config.build_algo()
         try:
-            return _loop(
-                algo,
-                cfg,
-                run,
-                ckpt,
-                env_runners,
-                t0,
-                progress,
-                log,
-                ENV_RUNNER_RESULTS,
-                NUM_ENV_STEPS_SAMPLED,
-            )
+            return _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log)
         finally:
             algo.stop()
     finally:
@@ -577,7 +570,10 @@ def train_rllib(
             ray.shutdown()
 
 
-def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, er_key, sampled_key) -> int:
+def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log) -> int:
+    """:func:`train_rllib`'s run on a built algorithm: step 0, iterations, evaluations,
+    checkpoints, the end (or Ctrl-C)."""
+    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
     from torch.utils.tensorboard import SummaryWriter
 
     n_learners = _probe_spaces(env_config(cfg))["learners"]
@@ -649,7 +645,7 @@ def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, er_key, sampled_
         while state["steps"] < cfg["n_timesteps"]:
             result = algo.train()
             # this iteration's env steps (RLlib's lifetime counter is restored on resume too)
-            state["env_steps"] += int(result[er_key][sampled_key])
+            state["env_steps"] += int(result[ENV_RUNNER_RESULTS][NUM_ENV_STEPS_SAMPLED])
             state["steps"] = state["env_steps"] * n_learners
             for k, v in _scalars(result).items():
                 if not k.startswith("config/"):
