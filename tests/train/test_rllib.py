@@ -242,3 +242,39 @@ def test_rllib_skill_policy_runs_in_the_host(tmp_path, local_ray):
     counted = Counting(exported)
     host_episode(3, 60, policy=counted)  # the free kick over loopback, the host's loop
     assert counted.calls > 0
+
+
+def test_fields_env_ends_each_field_apart_and_restarts_it_a_step_later():
+    """SoccerFieldsVectorEnv (no Ray needed): a field's episode ends with its flags and
+    final observation, the other fields play on; the next step gives that field its new
+    episode's first observation (reward 0, no flags), the prior alone having played it."""
+    from train.rllib_env import SoccerFieldsVectorEnv
+
+    ec = {
+        "env_id": ENV_ID,
+        "env_kwargs": {"max_frames": 30},
+        "prior": "circle_pass",
+        "residual_scale": 0.5,
+    }
+    env = SoccerFieldsVectorEnv(2, ec)
+    agents = ["blue_0", "blue_1", "blue_2"]
+    assert env.num_envs == 2 and env.agents == agents
+    obs, infos = env.reset(seed=3)
+    assert [sorted(o) for o in obs] == [agents, agents]
+    zero = {a: np.zeros(6, np.float32) for a in agents}
+    frames, ended = 0, [False, False]
+    while not any(ended) and frames < 40:
+        obs, rew, term, trunc, infos = env.step([zero, zero])
+        ended = [t["__all__"] or u["__all__"] for t, u in zip(term, trunc, strict=True)]
+        frames += 1
+    assert any(ended) and frames <= 31
+    i = ended.index(True)
+    assert trunc[i]["__all__"] != term[i]["__all__"]
+    assert all(trunc[i][a] == trunc[i]["__all__"] for a in agents)
+    assert "success" in infos[i]["blue_0"]
+    final = obs[i]["blue_0"].copy()
+    obs, rew, term, trunc, infos = env.step([{} if e else zero for e in ended])  # as RLlib
+    assert rew[i] == dict.fromkeys(agents, 0.0)
+    assert not term[i]["__all__"] and not trunc[i]["__all__"]
+    assert not np.array_equal(obs[i]["blue_0"], final)  # a new episode's observation
+    env.close()
