@@ -185,6 +185,8 @@ def test_rllib_refuses_what_it_cannot_map(tmp_path):
     with pytest.raises(ConfigError, match="'policy_kwargs.ortho_init'"):
         ppo_config({**cfg, "policy_kwargs": {"ortho_init": True}}, 1)
     ppo_config(load_config(None, CP, "ppo"), 1)  # the skill envs' blocks map too
+    lin = ppo_config({**cfg, "learning_rate": "lin_3e-4", "n_timesteps": 3000}, 1)
+    assert lin.lr == [[0, 3e-4], [1000, 0.0]]  # to 0 at n_timesteps (env steps x 3 learners)
     with pytest.raises(ConfigError, match="not supported"):
         ppo_config(load_config(None, CP, "sac"), 1)
     with pytest.raises(ConfigError, match="unknown key 'buffer_size'"):
