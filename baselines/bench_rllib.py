@@ -22,7 +22,9 @@ measured 2-runner figure.
 
 from __future__ import annotations
 
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 Row = tuple[str, float, str, str]
@@ -108,9 +110,10 @@ def _rllib(cfg: dict[str, Any], runners: int, repeats: int) -> dict[str, float]:
         TIMERS,
     )
 
-    from train.rllib_trainer import ppo_config
+    from train.rllib_trainer import build_algo, ppo_config
 
-    algo = ppo_config(cfg, runners).build_algo()
+    logdir = tempfile.TemporaryDirectory(prefix="bench_rllib_")
+    algo = build_algo(ppo_config(cfg, runners), Path(logdir.name))
     try:
         algo.train()  # warm-up: the runners' first reset, torch's first passes
         best: dict[str, float] | None = None
@@ -137,6 +140,7 @@ def _rllib(cfg: dict[str, Any], runners: int, repeats: int) -> dict[str, float]:
         return best
     finally:
         algo.stop()
+        logdir.cleanup()
 
 
 def bench_rllib(repeats: int) -> list[Row]:

@@ -560,7 +560,7 @@ def train_rllib(
     torch.set_num_threads(cfg["threads"])
     started = start_ray(address, env_runners, ray_temp_dir)
     try:
-        algo = config.build_algo()
+        algo = build_algo(config, run / "ray")
         try:
             return _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log)
         finally:
@@ -568,6 +568,22 @@ def train_rllib(
     finally:
         if started:
             ray.shutdown()
+
+
+def build_algo(config, logdir: Path):
+    """``config.build_algo()`` with the algorithm's log folder made under ``logdir``.
+
+    Built outside Tune, Ray's ``Trainable`` makes its log folder in ``~/ray_results`` (its
+    ``DEFAULT_STORAGE_PATH``, read when the algorithm is built), one folder a run left
+    behind in the user's home; the path is pointed at ``logdir`` for the build."""
+    import ray.tune.trainable.trainable as trainable
+
+    saved = trainable.DEFAULT_STORAGE_PATH
+    trainable.DEFAULT_STORAGE_PATH = str(Path(logdir).resolve())
+    try:
+        return config.build_algo()
+    finally:
+        trainable.DEFAULT_STORAGE_PATH = saved
 
 
 def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log) -> int:
