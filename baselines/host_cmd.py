@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(.gz: gzip)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=None, help="stop after this long")
     parser.add_argument("--log-every", type=int, default=60, help="frames per log line")
+    parser.add_argument("--timing-log", default=None, metavar="FILE",
+                        help="write a line per radio frame sent (its times) to FILE "
+                        "(baselines.host_timing reads it)")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,11 +99,13 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--replay: {exc}") from None
     try:
         rserver = Rserver(config.team, vision=vision, radio=args.radio, referee=referee,
-                          record=args.record)  # fmt: skip
+                          record=args.record, timing_log=args.timing_log)  # fmt: skip
     except OSError as exc:
         if args.replay is not None:
             vision.close()
-        raise UsageError(f"cannot open the sockets or the --record file: {exc}") from None
+        raise UsageError(
+            f"cannot open the sockets, the --record or the --timing-log file: {exc}"
+        ) from None
     with rserver:
         print(
             f"dragons host: {args.team}; vision {where}, referee "

@@ -23,18 +23,55 @@ from __future__ import annotations
 
 import socket
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
 LOOPBACK = "127.0.0.1"
 
 
+@dataclass(frozen=True)
+class Perturbation:
+    """Real-time effects put into the lock-step loop (:func:`host_episode`), to find which
+    of them the two-process run's results come from (:func:`perturbation_table`).
+
+    Attributes:
+        vision_extra_ms: added to the vision model's transport delay (45 ms in all).
+        predict_ms: the host's world predicted this much further than its clock (a host
+            frame that runs this long after the simulator's frame began).
+        predict_jitter_ms: plus a uniform draw in ``[0, predict_jitter_ms)`` each frame
+            (a host frame's phase against the simulator's).
+        late_p: each frame, the probability that the host's frame reaches the simulator
+            only after its next frame began: that simulator frame takes no command (the
+            firmware keeps the last one) and the next takes the newer of two (the late one
+            dropped), as a host frame near the simulator's frame boundary does.
+        judge_every: the pass judged every this many frames only (1: every frame, as
+            the env does; 6: the two-process check's first judge, which looked at the
+            latest ball once every 0.1 s).
+        timing_log: a directory for both sides' timing logs (``sim.log``, ``host.log``).
+    """
+
+    vision_extra_ms: float = 0.0
+    predict_ms: float = 0.0
+    predict_jitter_ms: float = 0.0
+    late_p: float = 0.0
+    judge_every: int = 1
+    timing_log: str | None = None
+
+    def label(self) -> str:
+        parts = [f"{k} {v:g}" for k, v in self.__dict__.items()
+                 if k != "timing_log" and v and not (k == "judge_every" and v == 1)]  # fmt: skip
+        return ", ".join(parts) or "none"
+
+
 def host_episode(
-    seed: int, max_frames: int = 360, start: tuple | None = None, policy=None
-) -> tuple[bool, bool]:
+    seed: int, max_frames: int = 360, start: tuple | None = None, policy=None,
+    perturb: Perturbation | None = None,
+) -> tuple[bool, bool]:  # fmt: skip
     """One free kick through the host: (received, kicked). ``start``: ``(poses (n, 3),
     ball (2,), target (2,))`` (default: drawn from CirclePass-v0's start ranges with
-    ``seed``); ``policy``: an exported residual for the kicker (default: classical)."""
+    ``seed``); ``policy``: an exported residual for the kicker (default: classical);
+    ``perturb``: real-time effects to put in (:class:`Perturbation`; default none)."""
     from envs.sim_config import SimConfig
     from envs.sim_server import ServerConfig, SimServer
     from envs.tasks.circle_pass import default_config, sample_start
@@ -48,11 +85,34 @@ def host_episode(
     s.bind((LOOPBACK, 0))
     port = s.getsockname()[1]
     s.close()
+    pt = perturb or Perturbation()
     sim = SimConfig(n_blue=2, n_yellow=0)
+    if pt.vision_extra_ms:
+        from dataclasses import replace
+
+        delay = sim.vision.transport_delay_s + 1e-3 * pt.vision_extra_ms
+        sim = replace(sim, vision=replace(sim.vision, transport_delay_s=delay))
+    logs = (None, None)
+    if pt.timing_log is not None:
+        from pathlib import Path
+
+        Path(pt.timing_log).mkdir(parents=True, exist_ok=True)
+        logs = (str(Path(pt.timing_log) / "sim.log"), str(Path(pt.timing_log) / "host.log"))
     server = SimServer(sim, ServerConfig(vision=(LOOPBACK, port), radio=(LOOPBACK, 0)),
-                       seed=seed, realtime=False)  # fmt: skip
+                       seed=seed, realtime=False, timing_log=logs[0])  # fmt: skip
     rs = Rserver("blue", vision=(LOOPBACK, port), radio=(LOOPBACK, server.radio_port),
-                 referee=(LOOPBACK, 0), clock=server.now)  # fmt: skip
+                 referee=(LOOPBACK, 0), clock=server.now, timing_log=logs[1])  # fmt: skip
+    rng = np.random.default_rng(10_000 + seed)
+    if pt.predict_ms or pt.predict_jitter_ms:
+        now = rs.now
+
+        def shifted() -> float | None:
+            t = now()
+            if t is None:
+                return None
+            return t + 1e-3 * (pt.predict_ms + pt.predict_jitter_ms * rng.random())
+
+        rs.now = shifted
     sender = RefereeSender(LOOPBACK, rs.referee.port)
     try:
         cfg = default_config()
@@ -68,12 +128,18 @@ def host_episode(
                                   blue=TeamDefaults("Blue", goalkeeper=9)))  # fmt: skip
         loop = HostLoop(rs, Soccer(policy=policy), log=None)
         kicked = False
-        for _ in range(max_frames):
-            server.step()
-            loop.step()
+        late = False
+        for frame in range(max_frames):
+            server.step()  # drains the host's frames sent before it (none after a late one)
+            if late:
+                loop.step()  # the late frame, now arriving with the next
+            late = bool(pt.late_p and rng.random() < pt.late_p)
+            if not late:
+                loop.step()
             b = server.core.true_state().ball[0]
             kicked |= bool(np.hypot(*(b[:2] - ball)) > 0.05)
-            if np.hypot(*(b[:2] - target)) < cfg.receive_radius_m:
+            judged = frame % pt.judge_every == pt.judge_every - 1
+            if judged and np.hypot(*(b[:2] - target)) < cfg.receive_radius_m:
                 return True, True
             if kicked and np.hypot(b[3], b[4]) < 0.05:
                 break
@@ -82,6 +148,55 @@ def host_episode(
         sender.close()
         rs.close()
         server.close()
+
+
+FACTORS = (
+    Perturbation(),
+    Perturbation(judge_every=6),
+    Perturbation(vision_extra_ms=15.0),
+    Perturbation(vision_extra_ms=30.0),
+    Perturbation(predict_ms=40.0),
+    Perturbation(predict_ms=-1000.0 / 60.0),
+    Perturbation(predict_ms=8.0),
+    Perturbation(predict_jitter_ms=1000.0 / 60.0),
+    Perturbation(late_p=0.05),
+    Perturbation(late_p=0.25),
+)
+"""The factors :func:`perturbation_table` tries, each alone (module docstring of
+:class:`Perturbation`)."""
+
+
+def perturbation_table(
+    n: int, seed: int, policy, factors=FACTORS, log=print
+) -> list[dict]:  # fmt: skip
+    """Lock-step free kicks on the env's ``n`` starts from ``seed`` under each factor,
+    classical and with the exported residual ``policy``: one row per factor, the passes
+    received of each."""
+    starts = {"classical": env_episodes(n, seed, None), "residual": env_episodes(n, seed, policy)}
+    rows = []
+    for f in factors:
+        row = {"factor": f.label(), **{k: v for k, v in f.__dict__.items() if k != "timing_log"}}
+        for name, pol in (("classical", None), ("residual", policy)):
+            env = starts[name]
+            res = [host_episode(seed + k, start=st, policy=pol, perturb=f)
+                   for k, (_, st) in enumerate(env)]  # fmt: skip
+            row[name] = sum(r for r, _ in res)
+            row[f"{name}_kicked"] = sum(k for _, k in res)
+            row[f"{name}_env"] = sum(s for s, _ in env)
+            row[f"{name}_per_start"] = [bool(r) for r, _ in res]
+        rows.append(row)
+        if log is not None:
+            log(f"{row['factor']}: classical {row['classical']}/{n}, residual "
+                f"{row['residual']}/{n}")  # fmt: skip
+    return rows
+
+
+def perturbation_markdown(rows: list[dict], n: int) -> str:
+    lines = ["| factor (lock-step, host over loopback UDP) | circle_pass | + exported residual |",
+             "| --- | --- | --- |"]  # fmt: skip
+    for r in rows:
+        lines.append(f"| {r['factor']} | {r['classical']} / {n} | {r['residual']} / {n} |")
+    return "\n".join(lines) + "\n"
 
 
 def env_episodes(n: int, seed: int, policy=None) -> list[tuple[bool, tuple]]:
@@ -199,6 +314,17 @@ class _Judge:
         self.ball: np.ndarray | None = None
         self.t = 0.0
         self.frames = 0
+        self.target: np.ndarray | None = None
+        self.radius = 0.0
+        self.hit = False
+
+    def watch(self, target: np.ndarray | None, radius: float = 0.0) -> None:
+        """From now on, :attr:`hit` is set when any ball seen lies within ``radius`` of
+        ``target`` (every packet is judged, as the env judges every frame: a pass that
+        reaches the receiver and bounces off is in the circle for a few frames only)."""
+        self.target = None if target is None else np.asarray(target, dtype=np.float64)
+        self.radius = float(radius)
+        self.hit = False
 
     def pump(self, until: float) -> None:
         """Relay and read vision until the monotonic time ``until``."""
@@ -229,6 +355,8 @@ class _Judge:
                     self.ball = np.array([b.x, b.y]) / 1000.0
                     self.t = pkt.detection.t_capture
                     self.frames += 1
+                    if self.target is not None:
+                        self.hit |= bool(np.hypot(*(self.ball - self.target)) < self.radius)
 
     def close(self) -> None:
         self.sock.close()
@@ -237,7 +365,8 @@ class _Judge:
 
 def two_process_episodes(
     starts: list[tuple], policy_dir: str | None = None, horizon_s: float = 6.0,
-    settle_s: float = 0.5, recharge_s: float = 2.0, log=print,
+    settle_s: float = 0.5, recharge_s: float = 2.0, log=print, timing_dir=None,
+    host_args: tuple[str, ...] = (),
 ) -> list[tuple[bool, bool]]:  # fmt: skip
     """Each start played through ``dragons sim --serve`` and ``dragons host`` as two
     processes on 127.0.0.1: per start the robots and ball teleported there
@@ -245,8 +374,11 @@ def two_process_episodes(
     DIRECT_FREE_BLUE, after ``recharge_s`` of HALT before the teleport (the previous kick's
     capacitor recharges: a restart right after a kick kicked short); (received, kicked)
     judged from the SSL-Vision packets, the ball within ``receive_radius_m`` of the start's
-    receiver point within ``horizon_s``."""
+    receiver point within ``horizon_s``. ``timing_dir``: both processes write their timing
+    logs there (``sim.log``, ``host.log``: :mod:`baselines.host_timing`); ``host_args``:
+    more ``dragons host`` arguments."""
     import time
+    from pathlib import Path
 
     from envs.tasks.circle_pass import default_config
     from host.proto.ssl_gc_common_pb2 import Team
@@ -281,7 +413,9 @@ def two_process_episodes(
     try:
         sim = _dragons("sim", "--serve", "--blue", "2", "--yellow", "0",
                        "--vision", f"{LOOPBACK}:{judge.port}", "--radio", f"{LOOPBACK}:0",
-                       "--sim-control", f"{LOOPBACK}:0")  # fmt: skip
+                       "--sim-control", f"{LOOPBACK}:0",
+                       *(() if timing_dir is None else
+                         ("--timing-log", str(Path(timing_dir) / "sim.log"))))  # fmt: skip
         ports = _read_ports(sim, ("radio", "sim-control"))
         _drain(sim)
         args = ["host", "--team", "blue", "--vision", f"{LOOPBACK}:{host_vision}",
@@ -289,7 +423,9 @@ def two_process_episodes(
                 "--referee", f"{LOOPBACK}:{referee_port}", "--log-every", "100000"]  # fmt: skip
         if policy_dir is not None:
             args += ["--policy", str(policy_dir)]
-        host = _dragons(*args)
+        if timing_dir is not None:
+            args += ["--timing-log", str(Path(timing_dir) / "host.log")]
+        host = _dragons(*args, *host_args)
         sender = RefereeSender(LOOPBACK, referee_port)
         ctl = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         referee(Command.HALT)
@@ -311,6 +447,7 @@ def two_process_episodes(
                 tr.x, tr.y, tr.orientation = float(x), float(y), float(yaw)
             ctl.sendto(msg.SerializeToString(), (LOOPBACK, ports["sim-control"]))
             hold(Command.HALT, settle_s)
+            judge.watch(target, cfg.receive_radius_m)
             referee(Command.DIRECT_FREE_BLUE)
             end = time.monotonic() + horizon_s
             kicked = received = False
@@ -323,10 +460,11 @@ def two_process_episodes(
                     continue
                 seen.append((judge.t, b))
                 kicked |= bool(np.hypot(*(b - ball)) > 0.05)
-                received = bool(np.hypot(*(b - target)) < cfg.receive_radius_m)
+                received = judge.hit
                 old = [p for t, p in seen if judge.t - t >= 0.2]
                 if kicked and old and np.hypot(*(b - old[-1])) / 0.2 < 0.05 and not received:
                     break  # the ball came to rest elsewhere
+            judge.watch(None)
             kicked |= received
             out.append((received, kicked))
             if log is not None:
@@ -346,6 +484,9 @@ def main(argv: list[str]) -> int:
     processes = "--processes" in args
     if processes:
         args.remove("--processes")
+    factors = "--factors" in args
+    if factors:
+        args.remove("--factors")
     if "--policy" in args:
         from host.policy_runtime import load_exported
 
@@ -353,6 +494,14 @@ def main(argv: list[str]) -> int:
         policy_dir = args[i + 1]
         policy = load_exported(policy_dir)
         del args[i : i + 2]
+    timing_dir = None
+    if "--timing-dir" in args:
+        i = args.index("--timing-dir")
+        timing_dir = args[i + 1]
+        del args[i : i + 2]
+        from pathlib import Path
+
+        Path(timing_dir).mkdir(parents=True, exist_ok=True)
     out = None
     if "--json" in args:
         i = args.index("--json")
@@ -360,10 +509,28 @@ def main(argv: list[str]) -> int:
         del args[i : i + 2]
     n = int(args[0]) if args else 20
     seed = int(args[1]) if len(args) > 1 else 0
+    if factors:
+        import json
+        from pathlib import Path
+
+        if policy is None:
+            print("--factors needs --policy EXPORT_DIR (classical and residual are both run)")
+            return 2
+        rows = perturbation_table(n, seed, policy)
+        md = perturbation_markdown(rows, n)
+        print(md)
+        if out is not None:
+            Path(out).parent.mkdir(parents=True, exist_ok=True)
+            Path(out).write_text(json.dumps({"n": n, "seed": seed, "policy": str(policy.path),
+                                             "rows": rows}, indent=2) + "\n")  # fmt: skip
+            Path(out).with_suffix(".md").write_text(md)
+            print(f"wrote {out}")
+        return 0
     what = "circle_pass" if policy is None else f"circle_pass + {policy.path}"
     env = env_episodes(n, seed, policy)
     if processes:
-        host = two_process_episodes([start for _, start in env], policy_dir)
+        host = two_process_episodes([start for _, start in env], policy_dir,
+                                    timing_dir=timing_dir)  # fmt: skip
     else:
         host = [host_episode(seed + k, start=start, policy=policy)
                 for k, (_, start) in enumerate(env)]  # fmt: skip

@@ -100,6 +100,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--seconds", type=float, default=None, help="stop after this much time (default: Ctrl-C)"
     )
     parser.add_argument("--seed", type=int, default=0, help="the vision and radio noise seed")
+    parser.add_argument("--timing-log", default=None, metavar="FILE",
+                        help="write a line per frame (radio drain times, frames taken) to FILE "
+                        "(baselines.host_timing reads it)")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,7 +132,12 @@ def run(args: argparse.Namespace) -> int:
     sim = SimConfig(n_blue=args.blue, n_yellow=args.yellow)
     config = ServerConfig(vision=args.vision, radio=args.radio, referee=args.referee, **ports)
     frames = None if args.seconds is None else max(1, round(args.seconds * 60))
-    with SimServer(sim, config, seed=args.seed, referee_script=script) as server:
+    try:
+        server = SimServer(sim, config, seed=args.seed, referee_script=script,
+                           timing_log=args.timing_log)  # fmt: skip
+    except OSError as exc:
+        raise UsageError(f"cannot open the sockets or the --timing-log file: {exc}") from None
+    with server:
         print(
             f"dragons sim: serving {args.blue} blue, {args.yellow} yellow; vision to "
             f"{config.vision[0]}:{config.vision[1]}, radio on {config.radio[0]}:"

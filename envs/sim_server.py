@@ -242,6 +242,12 @@ class SimServer:
         backend: the core's backend.
         referee_script: referee commands to play (:func:`host.referee_script.load_script`;
             None: no referee stream).
+        timing_log: a text file to write one line per frame to (None: none):
+            ``S t_wall t_sim blue_frames blue_sequence yellow_frames yellow_sequence lag``
+            at the radio's drain (``t_wall`` the clock, ``t_sim`` :meth:`now`, both s,
+            before the core's step; per team the good frames drained and the sequence of the
+            one taken, -1 without; ``lag`` s), for ``baselines.host_timing``. Flushed once
+            a second.
     """
 
     def __init__(
@@ -253,6 +259,7 @@ class SimServer:
         clock: Callable[[], float] = time.time,
         backend: str = "auto",
         referee_script: Sequence[ScriptCommand] | None = None,
+        timing_log: str | None = None,
     ) -> None:
         self.sim = SimConfig() if sim is None else sim
         self.config = cfg = ServerConfig() if config is None else config
@@ -283,6 +290,8 @@ class SimServer:
         self._clock = clock
         self._radio = self._vision = None
         self.protocol = self._referee = None
+        self._timing = None
+        self._drained = [0, 0]  # good frames per team in this frame's drain
         self._referee_script = script_messages(referee_script) if referee_script else []
         self._referee_next = 0  # the next script message to send
         self._referee_msg: Referee | None = None  # the command in force
@@ -291,6 +300,8 @@ class SimServer:
         self.referee_dropped = 0
         try:
             self._open_sockets(cfg)
+            if timing_log is not None:
+                self._timing = open(timing_log, "w", encoding="ascii")  # noqa: SIM115
             self.protocol = SimProtocol(self, cfg.control_blue, cfg.control_yellow, cfg.sim_control)
             if self._referee_script:
                 self._referee = RefereeSender(
@@ -389,6 +400,7 @@ class SimServer:
     def _drain_radio(self) -> dict[int, DecodedFrame]:
         """Every datagram waiting, the newest good frame per team."""
         newest: dict[int, DecodedFrame] = {}
+        self._drained = [0, 0]
         while True:
             try:
                 data = self._radio.recv(MAX_DATAGRAM)
@@ -398,6 +410,7 @@ class SimServer:
             frame = self._take(data)
             if frame is None:
                 continue
+            self._drained[frame.team] += 1
             if frame.team in newest:
                 self.radio_superseded += 1
             newest[frame.team] = frame
@@ -490,7 +503,16 @@ class SimServer:
         protocol = self.protocol
         if protocol.active:
             protocol.drain_sim_control()
+        t_wall, t_sim = self._clock(), self.now()
         newest = self._drain_radio()
+        if self._timing is not None:
+            seq = [newest[t].sequence if t in newest else -1 for t in self._teams]
+            self._timing.write(
+                f"S {t_wall:.6f} {t_sim:.6f} {self._drained[BLUE]} {seq[BLUE]} "
+                f"{self._drained[YELLOW]} {seq[YELLOW]} {self.lag_s:.6f}\n"
+            )
+            if self.frames % 60 == 0:
+                self._timing.flush()
         control = protocol.drain_robot_control() if protocol.active else {}
         sent = self._sent
         for t in self._teams:
@@ -572,7 +594,7 @@ class SimServer:
 
     def close(self) -> None:
         """Close the sockets."""
-        for s in (self._radio, self._vision, self.protocol, self._referee):
+        for s in (self._radio, self._vision, self.protocol, self._referee, self._timing):
             if s is not None:
                 s.close()
 

@@ -137,6 +137,10 @@ class Rserver:
         max_datagrams: the most datagrams each receiver reads a frame: a flood (of bad
             datagrams or of good ones) cannot hold the frame up; what it leaves waits in
             the socket, whose buffer the system drops from when full.
+        timing_log: a text file to write one line per radio frame sent to (None: none):
+            ``H sequence t_send world_t newest_t_capture newest_t_received t_poll`` (s,
+            the host clock and SSL-Vision's; ``baselines.host_timing`` reads it beside the
+            simulator's log to measure the real-time pipeline). Flushed once a second.
 
     Attributes:
         vision, referee, radio, tracker: the parts (``referee`` None without one).
@@ -154,6 +158,7 @@ class Rserver:
         interface: str = "0.0.0.0",
         record: str | None = None,
         max_datagrams: int = MAX_DATAGRAMS_PER_FRAME,
+        timing_log: str | None = None,
     ) -> None:
         if max_datagrams < 1:
             raise ValueError(f"max_datagrams must be >= 1, got {max_datagrams!r}")
@@ -164,6 +169,9 @@ class Rserver:
         self.tracker = Tracker(tracker_config)
         self.detections = 0
         self.vision = self.referee = self.radio = None
+        self._timing = None
+        self._newest = (float("nan"), float("nan"))  # t_capture, t_received
+        self._t_poll = self._world_t = float("nan")
         try:
             if isinstance(vision, tuple):
                 self.vision = VisionReceiver(vision[0], vision[1], interface=interface,
@@ -175,6 +183,8 @@ class Rserver:
             if referee is not None:
                 self.referee = RefereeReceiver(referee[0], referee[1], interface=interface)
             self.radio = RadioSender(radio, self.team, clock)
+            if timing_log is not None:
+                self._timing = open(timing_log, "w", encoding="ascii")  # noqa: SIM115
         except OSError:
             self.close()
             raise
@@ -182,7 +192,12 @@ class Rserver:
     def poll(self) -> int:
         """Drain both receivers; feed the detections to the tracker in capture order.
         Returns the detection frames applied."""
+        self._t_poll = self._clock()
         dets = self.vision.poll(self.max_datagrams)
+        if dets:
+            last = dets[-1]
+            self._newest = (last.t_capture, float("nan") if last.t_received is None else
+                            last.t_received)  # fmt: skip
         if self.referee is not None:
             self.referee.poll_all(self.max_datagrams)
         applied = self.tracker.update_all(dets) if dets else 0
@@ -197,11 +212,25 @@ class Rserver:
     def world(self) -> WorldArrays | None:
         """The tracker's world predicted to :meth:`now` (None before the first detection)."""
         t = self.now()
-        return None if t is None or self.detections == 0 else self.tracker.world_arrays(t)
+        if t is None or self.detections == 0:
+            return None
+        self._world_t = t
+        return self.tracker.world_arrays(t)
 
     def send(self, commands: Sequence[RobotCommand]) -> bool:
         """Our team's frame for ``commands`` to the radio."""
-        return self.radio.send(commands)
+        sequence = self.radio.sequence
+        ok = self.radio.send(commands)
+        if self._timing is not None:
+            self._log_timing(sequence)
+        return ok
+
+    def _log_timing(self, sequence: int) -> None:
+        tc, tr = self._newest
+        self._timing.write(f"H {sequence} {self._clock():.6f} {self._world_t:.6f} {tc:.6f} "
+                           f"{tr:.6f} {self._t_poll:.6f}\n")  # fmt: skip
+        if sequence % 60 == 0:
+            self._timing.flush()
 
     def malformed(self) -> dict[str, int]:
         """Malformed datagrams so far: ``vision`` and ``referee`` totals, and per kind
@@ -214,7 +243,7 @@ class Rserver:
         return out
 
     def close(self) -> None:
-        for part in (self.vision, self.referee, self.radio):
+        for part in (self.vision, self.referee, self.radio, self._timing):
             if part is not None:
                 part.close()
 
