@@ -56,7 +56,11 @@ Python is ~15 ms a plan); the speed follows :func:`classical.path_follow.go_to`'
 trapezoid under the robot's limits and the strategy's speed cap.
 
 Which attack direction: blue attacks +x, yellow -x (the observation's convention); a referee
-message with ``blue_team_on_positive_half`` set to True flips it.
+message with ``blue_team_on_positive_half`` set to True flips it, for the goals, the role
+positions (turned with the field) and a residual policy's observation: the policy observes
+the field turned by pi (:func:`rotated_world`), as its team attacked in training, and its
+robot-frame commands need no turning back (``tests/host/test_soccer_sides.py``: a turned field
+with the sides swapped gives the same commands).
 """
 
 from __future__ import annotations
@@ -87,6 +91,7 @@ __all__ = [
     "Soccer",
     "SoccerConfig",
     "assign_roles",
+    "rotated_world",
 ]
 
 
@@ -236,6 +241,20 @@ def assign_roles(
     return out
 
 
+def rotated_world(world: WorldArrays) -> WorldArrays:
+    """``world`` turned by pi about the field's centre: positions and ground velocities
+    negated, yaws turned by pi (wrapped to [-pi, pi)), heights and rates kept. What a team
+    that plays towards -x sees in the frame of one playing towards +x; anything in a robot's
+    own frame (its commands, the ego-frame observation entries) is unchanged by it."""
+    robots = world.robots.copy()
+    robots[:, [0, 1, 3, 4]] *= -1.0
+    robots[:, 2] = np.mod(robots[:, 2] + 2.0 * math.pi, 2.0 * math.pi) - math.pi
+    ball = np.asarray(world.ball, dtype=np.float64).copy()
+    ball[[0, 1, 3, 4]] *= -1.0
+    return WorldArrays(world.t, ball, world.ball_visible, world.robot_ids, world.robot_team,
+                       robots, world.robot_visible)  # fmt: skip
+
+
 class ResidualSkill:
     """A classical prior plus an exported residual policy, as the skill env ran it.
 
@@ -273,7 +292,13 @@ class ResidualSkill:
         self.prior.reset(target)
         self._target = None if target is None else np.asarray(target, dtype=np.float64)
 
-    def command(self, world: WorldArrays, row: int, partner: int | None) -> RobotCommand:
+    def command(
+        self, world: WorldArrays, row: int, partner: int | None, rotate: bool = False
+    ) -> RobotCommand:
+        """The kicker's command; ``rotate``: our team attacks the other way than the
+        observation's convention (the referee's ``blue_team_on_positive_half``), so the
+        policy observes the field turned by pi (:func:`rotated_world`): the field it was
+        trained on. Commands are in the robot's own frame, which the turn leaves as it is."""
         cmd = self.prior(world, row)
         if partner is None or self._target is None:
             return cmd
@@ -288,9 +313,10 @@ class ResidualSkill:
             world.robots[sub],
             world.robot_visible[sub],
         )
-        obs = build_observations(
-            w, np.array([0]), self.spec, self._target[None], prior_action[None]
-        )
+        target = self._target
+        if rotate:
+            w, target = rotated_world(w), -target
+        obs = build_observations(w, np.array([0]), self.spec, target[None], prior_action[None])
         residual = np.asarray(self.policy.act(obs[0]), dtype=np.float64)
         self.calls += 1
         out = action_to_command(
@@ -500,13 +526,13 @@ class Soccer:
             out[r] = own + u * ring + normal * off
         supporters = by_role.get(Role.SUPPORTER, [])
         for k, r in enumerate(supporters):
-            y = (k - (len(supporters) - 1) / 2) * 1.5
+            y = sign * (k - (len(supporters) - 1) / 2) * 1.5  # the field turned with the sides
             x = -sign * 1.0 if kickoff else sign * 0.5 * (1 if k % 2 else -1)
             out[r] = np.array([x, y])
         if kickoff:
             c = f.center_circle_radius_m + 0.2
             for r in by_role.get(Role.RECEIVER, []):
-                out[r] = np.array([-sign * c, 1.0])
+                out[r] = np.array([-sign * c, sign * 1.0])
             for r in by_role.get(Role.KICKER, []):
                 out[r] = ball - np.array([sign * 0.25, 0.0])
             for r, p in out.items():  # our half, outside the centre circle
@@ -608,7 +634,7 @@ class Soccer:
             for r in ours:
                 if r == kicker:
                     if self._kicked_at is None and self._receive_point is not None:
-                        out[r] = self._kicker_command(world, r, receiver)
+                        out[r] = self._kicker_command(world, r, receiver, sign)
                     else:
                         out[r] = self._move(world, r, world.robots[r, :2], cfg.max_speed_m_s, None)
                 elif r == receiver and self._receive_point is not None:
@@ -639,10 +665,13 @@ class Soccer:
                     )
         return [out[r] for r in ours]
 
-    def _kicker_command(self, world: WorldArrays, row: int, receiver: int | None) -> RobotCommand:
+    def _kicker_command(
+        self, world: WorldArrays, row: int, receiver: int | None, sign: float = 1.0
+    ) -> RobotCommand:
         if self.residual is None:
             return self._free_kick(world, row)
         t0 = self._clock()
-        cmd = self.residual.command(world, row, receiver)
+        convention = 1.0 if self.team_code == BLUE else -1.0  # the observation's
+        cmd = self.residual.command(world, row, receiver, rotate=sign != convention)
         self.timing = self._clock() - t0
         return cmd
