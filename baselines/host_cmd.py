@@ -61,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(.gz: gzip)")  # fmt: skip
     parser.add_argument("--seconds", type=float, default=None, help="stop after this long")
     parser.add_argument("--log-every", type=int, default=60, help="frames per log line")
+    parser.add_argument("--vision-latency-ms", type=float, default=0.0,
+                        help="vision latency the packets' stamps do not show, added to the "
+                        "tracker's prediction (dragons sim --serve: 35)")  # fmt: skip
     parser.add_argument("--timing-log", default=None, metavar="FILE",
                         help="write a line per radio frame sent (its times) to FILE "
                         "(baselines.host_timing reads it)")  # fmt: skip
@@ -97,9 +100,12 @@ def run(args: argparse.Namespace) -> int:
             vision, where = LogVision(args.replay), f"replay of {args.replay}"
         except (OSError, SSLLogFormatError) as exc:
             raise UsageError(f"--replay: {exc}") from None
+    if not 0.0 <= args.vision_latency_ms < 1000.0:
+        raise UsageError(f"--vision-latency-ms must lie in [0, 1000), got {args.vision_latency_ms}")
     try:
         rserver = Rserver(config.team, vision=vision, radio=args.radio, referee=referee,
-                          record=args.record, timing_log=args.timing_log)  # fmt: skip
+                          record=args.record, timing_log=args.timing_log,
+                          latency_s=args.vision_latency_ms / 1000.0)  # fmt: skip
     except OSError as exc:
         if args.replay is not None:
             vision.close()

@@ -30,6 +30,17 @@ import numpy as np
 LOOPBACK = "127.0.0.1"
 
 
+def hidden_latency_s() -> float:
+    """The simulator's vision latency that its packets' stamps do not show (its vision
+    model's transport delay: ``t_sent`` is ``t_capture`` plus the processing delay, the
+    packet leaves that much later), which the host adds to its tracker's prediction
+    (``dragons host --vision-latency-ms``): the host then predicts its world to the time the
+    env's tracker does, the simulated present."""
+    from envs.sim_config import SimConfig
+
+    return float(SimConfig().vision.transport_delay_s)
+
+
 @dataclass(frozen=True)
 class Perturbation:
     """Real-time effects put into the lock-step loop (:func:`host_episode`), to find which
@@ -101,7 +112,8 @@ def host_episode(
     server = SimServer(sim, ServerConfig(vision=(LOOPBACK, port), radio=(LOOPBACK, 0)),
                        seed=seed, realtime=False, timing_log=logs[0])  # fmt: skip
     rs = Rserver("blue", vision=(LOOPBACK, port), radio=(LOOPBACK, server.radio_port),
-                 referee=(LOOPBACK, 0), clock=server.now, timing_log=logs[1])  # fmt: skip
+                 referee=(LOOPBACK, 0), clock=server.now, timing_log=logs[1],
+                 latency_s=hidden_latency_s())  # fmt: skip
     rng = np.random.default_rng(10_000 + seed)
     if pt.predict_ms or pt.predict_jitter_ms:
         now = rs.now
@@ -420,7 +432,8 @@ def two_process_episodes(
         _drain(sim)
         args = ["host", "--team", "blue", "--vision", f"{LOOPBACK}:{host_vision}",
                 "--radio", f"{LOOPBACK}:{ports['radio']}",
-                "--referee", f"{LOOPBACK}:{referee_port}", "--log-every", "100000"]  # fmt: skip
+                "--referee", f"{LOOPBACK}:{referee_port}", "--log-every", "100000",
+                "--vision-latency-ms", f"{1000.0 * hidden_latency_s():g}"]  # fmt: skip
         if policy_dir is not None:
             args += ["--policy", str(policy_dir)]
         if timing_dir is not None:

@@ -20,7 +20,8 @@ Bad input never raises: each receiver drops a bad datagram whole and counts it b
 Times: the tracker runs on SSL-Vision's clock (``t_capture``). "Now" on that clock is the
 host clock minus the receiver's :attr:`~host.vision_io.VisionReceiver.clock_offset_s` (the
 smallest ``t_received - t_sent`` seen), so that :meth:`Rserver.world` predicts every track
-to the present and compensates the vision latency.
+to the present and compensates the vision latency (plus ``latency_s``, the part of it the
+stamps do not show).
 """
 
 from __future__ import annotations
@@ -137,6 +138,12 @@ class Rserver:
         max_datagrams: the most datagrams each receiver reads a frame: a flood (of bad
             datagrams or of good ones) cannot hold the frame up; what it leaves waits in
             the socket, whose buffer the system drops from when full.
+        latency_s: vision latency that the packets' stamps do not show, added to the
+            tracker's prediction horizon (:meth:`world`): time before SSL-Vision stamps
+            ``t_capture`` (the camera's exposure and transfer), or a sender whose ``t_sent``
+            is not its send time (``dragons sim --serve`` stamps ``t_capture`` + 10 ms of
+            processing and sends 35 ms later, its vision model's transport delay). Default 0:
+            the stamps tell all.
         timing_log: a text file to write one line per radio frame sent to (None: none):
             ``H sequence t_send world_t newest_t_capture newest_t_received t_poll`` (s,
             the host clock and SSL-Vision's; ``baselines.host_timing`` reads it beside the
@@ -159,7 +166,11 @@ class Rserver:
         record: str | None = None,
         max_datagrams: int = MAX_DATAGRAMS_PER_FRAME,
         timing_log: str | None = None,
+        latency_s: float = 0.0,
     ) -> None:
+        if not (latency_s >= 0.0 and latency_s < 1.0):
+            raise ValueError(f"latency_s must lie in [0, 1) s, got {latency_s!r}")
+        self.latency_s = float(latency_s)
         if max_datagrams < 1:
             raise ValueError(f"max_datagrams must be >= 1, got {max_datagrams!r}")
         self.max_datagrams = int(max_datagrams)
@@ -210,10 +221,12 @@ class Rserver:
         return None if offset is None else self._clock() - offset
 
     def world(self) -> WorldArrays | None:
-        """The tracker's world predicted to :meth:`now` (None before the first detection)."""
+        """The tracker's world predicted to :meth:`now` plus :attr:`latency_s` (None before
+        the first detection)."""
         t = self.now()
         if t is None or self.detections == 0:
             return None
+        t += self.latency_s
         self._world_t = t
         return self.tracker.world_arrays(t)
 
