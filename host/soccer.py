@@ -73,7 +73,7 @@ from typing import Any
 
 import numpy as np
 
-from classical.field import FieldConfig
+from classical.field import BallConfig, FieldConfig
 from classical.path_follow import go_to
 from classical.registry import SKILLS
 from classical.rrt import ERRT, field_bounds, segment_is_clear, world_obstacles
@@ -126,16 +126,54 @@ class Role(enum.Enum):
     SUPPORTER = "supporter"
 
 
-_OUR_RESTARTS = (Strategy.FREE_KICK_OURS, Strategy.KICKOFF_OURS, Strategy.PENALTY_OURS)
+_OUR_RESTARTS = (Strategy.FREE_KICK_OURS, Strategy.KICKOFF_OURS, Strategy.PENALTY_OURS,
+                 Strategy.BALL_PLACEMENT_OURS)  # fmt: skip
 _WITH_RECEIVER = (Strategy.FREE_KICK_OURS, Strategy.KICKOFF_OURS)
 _KEEP_OUT = (
     Strategy.STOP,
     Strategy.FREE_KICK_THEIRS,
     Strategy.KICKOFF_THEIRS,
     Strategy.PENALTY_THEIRS,
-    Strategy.BALL_PLACEMENT_OURS,
-    Strategy.BALL_PLACEMENT_THEIRS,
 )
+_PLACEMENT = (Strategy.BALL_PLACEMENT_OURS, Strategy.BALL_PLACEMENT_THEIRS)
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """The distance from point ``p`` to the segment ``a``-``b``."""
+    return float(np.hypot(*(p - closest_on_segment(p, a, b))))
+
+
+def closest_on_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    n2 = float(d @ d)
+    s = 0.0 if n2 < 1e-12 else min(1.0, max(0.0, float((p - a) @ d) / n2))
+    return a + s * d
+
+
+def outside_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray, radius: float) -> np.ndarray:
+    """``p`` moved out of the stadium of ``radius`` about the segment ``a``-``b``: away from
+    its nearest point on the segment (sideways, or beyond an end)."""
+    c = closest_on_segment(p, a, b)
+    d = p - c
+    n = float(np.hypot(*d))
+    if n >= radius:
+        return p
+    if n > 1e-6:
+        u = d / n
+    else:  # on the segment: step to its left
+        t = b - a
+        t = t / max(1e-9, float(np.hypot(*t)))
+        u = np.array([-t[1], t[0]])
+    return c + u * radius
+
+
+def segment_obstacles(a: np.ndarray, b: np.ndarray, radius: float) -> np.ndarray:
+    """Circles ``(x, y, r)`` that cover the stadium of ``radius`` about ``a``-``b`` (for
+    the planner, whose obstacles are circles)."""
+    length = float(np.hypot(*(b - a)))
+    n = max(1, math.ceil(length / (0.5 * radius)))
+    pts = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+    return np.column_stack([pts, np.full(len(pts), radius)])
 
 
 @dataclass(frozen=True)
@@ -162,6 +200,12 @@ class SoccerConfig:
         receiver_dribble: the receiver's dribbler level (0-15).
         plan_paths: avoid obstacles with ERRT (False: straight lines only).
         seed: the ERRT planner's seed.
+        placement_tolerance_m: our ball placement is done when the ball lies this close
+            to the designated position (the rules' 0.15 m); the placer aims at a third of it.
+        placement_speed_m_s: the placer's speed cap while it carries the ball.
+        placement_line_m: under ball placement our other robots (all of them under the
+            other team's) keep this far from the segment ball -> designated position (the
+            rules ask 0.5 m).
     """
 
     team: Team = Team.BLUE
@@ -182,6 +226,9 @@ class SoccerConfig:
     receiver_dribble: int = 8
     plan_paths: bool = True
     seed: int = 0
+    placement_tolerance_m: float = 0.15
+    placement_speed_m_s: float = 0.6
+    placement_line_m: float = 0.6
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -195,6 +242,18 @@ class SoccerConfig:
             raise ValueError(f"stop_speed_m_s must be below 1.5 m/s, got {self.stop_speed_m_s}")
         if not self.stop_radius_m >= 0.5:
             raise ValueError(f"stop_radius_m must be at least 0.5 m, got {self.stop_radius_m}")
+        if not self.placement_line_m >= 0.5:
+            raise ValueError(
+                f"placement_line_m must be at least 0.5 m, got {self.placement_line_m}"
+            )
+        if not 0.0 < self.placement_tolerance_m <= 0.15:
+            raise ValueError(
+                f"placement_tolerance_m must lie in (0, 0.15] m, got {self.placement_tolerance_m}"
+            )
+        if not 0.0 < self.placement_speed_m_s < 1.5:
+            raise ValueError(
+                f"placement_speed_m_s must lie in (0, 1.5) m/s, got {self.placement_speed_m_s}"
+            )
 
 
 def assign_roles(
@@ -333,6 +392,95 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+class BallPlacer:
+    """Our ball placement's placer: carries the ball on its dribbler to the designated
+    position (module docstring: BALL_PLACEMENT_OURS).
+
+    Phases (:attr:`phase`): ``approach`` (to a point behind the ball on the line from the
+    designated position, the ball an obstacle, facing it), ``grab`` (forward onto the ball,
+    dribbler at full speed), ``carry`` (the robot's centre to the point one held-ball
+    distance short of the designated position, facing it, at the placement speed cap; back
+    to ``approach`` when the ball is lost), ``release`` (dribbler off, standing, while the
+    roller runs down) and ``clear`` (straight back from the ball, then holding 0.25 m from
+    it). A ball already within a third of the tolerance is left where it is (``clear``)."""
+
+    GRAB_M = 0.12  # approach point: this much behind the held-ball distance
+    RELEASE_S = 0.4
+    CLEAR_M = 0.25
+
+    def __init__(self, soccer: Soccer) -> None:
+        self.soccer = soccer
+        self.robot = soccer.robot
+        self.held_m = self.robot.geometry.front_distance_m + BallConfig().radius_m
+        self.reset(None)
+
+    def reset(self, destination: np.ndarray | None) -> None:
+        self.destination = None if destination is None else np.asarray(destination, float)
+        self.phase = "approach"
+        self._since = 0.0
+
+    def _to(self, phase: str, t: float) -> None:
+        self.phase, self._since = phase, t
+
+    def command(self, world: WorldArrays, row: int) -> RobotCommand:
+        sc, cfg = self.soccer, self.soccer.config
+        pos, yaw = world.robots[row, :2], float(world.robots[row, 2])
+        ball, dest, t = world.ball[:2], self.destination, float(world.t)
+        to_ball = ball - pos
+        d_ball = float(np.hypot(*to_ball))
+        if self.phase not in ("release", "clear") and float(np.hypot(*(ball - dest))) < (
+            cfg.placement_tolerance_m / 3
+        ):
+            self._to("release" if d_ball < self.held_m + 0.05 else "clear", t)
+        line = dest - ball
+        n_line = float(np.hypot(*line))
+        u = line / n_line if n_line > 1e-3 else to_ball / max(1e-6, d_ball)
+        if self.phase == "approach":
+            behind = ball - u * (self.held_m + self.GRAB_M)
+            facing = abs(_wrap(math.atan2(u[1], u[0]) - yaw)) < 0.15
+            if float(np.hypot(*(pos - behind))) < 0.04 and facing:
+                self._to("grab", t)
+            else:
+                return sc._move(world, row, behind, cfg.stop_speed_m_s, self.held_m + 0.06,
+                                face=ball)  # fmt: skip
+        if self.phase == "grab":
+            if d_ball > self.held_m + self.GRAB_M + 0.15:
+                self._to("approach", t)
+                return sc._move(world, row, ball - u * (self.held_m + self.GRAB_M),
+                                cfg.stop_speed_m_s, self.held_m + 0.06, face=ball)  # fmt: skip
+            if d_ball < self.held_m + 0.015:
+                self._to("carry", t)
+            else:
+                return self._drive(world, row, to_ball / max(1e-6, d_ball) * 0.3, ball, 15)
+        if self.phase == "carry":
+            if d_ball > self.held_m + 0.08:
+                self._to("approach", t)
+                return self._drive(world, row, np.zeros(2), ball, 0)
+            aim = dest - (dest - pos) / max(1e-6, float(np.hypot(*(dest - pos)))) * self.held_m
+            if float(np.hypot(*(ball - dest))) < cfg.placement_tolerance_m / 3:
+                self._to("release", t)
+            else:
+                return sc._move(world, row, aim, cfg.placement_speed_m_s, None, dribble=15,
+                                face=dest, avoid=False)  # fmt: skip
+        if self.phase == "release":
+            if t - self._since >= self.RELEASE_S:
+                self._to("clear", t)
+            else:
+                return self._drive(world, row, np.zeros(2), ball, 0)
+        # clear: back off from the ball along the line from it to us, then hold there
+        away = -to_ball / max(1e-6, d_ball)
+        return sc._move(world, row, ball + away * self.CLEAR_M, 0.5, None, face=ball,
+                        avoid=False)  # fmt: skip
+
+    def _drive(self, world: WorldArrays, row: int, v: np.ndarray, face: np.ndarray,
+               dribble: int) -> RobotCommand:  # fmt: skip
+        sc = self.soccer
+        omega = sc._face(world, row, face)
+        vx, vy = to_robot_frame(v, float(world.robots[row, 2]) + 0.5 * omega * sc.dt)
+        sc._previous[int(world.robot_ids[row])] = np.asarray(v, dtype=np.float64)
+        return RobotCommand.from_si(int(world.robot_ids[row]), vx, vy, omega, dribble=dribble)
+
+
 class Soccer:
     """Strategy -> roles -> commands, once a frame (module docstring).
 
@@ -389,6 +537,7 @@ class Soccer:
         self._kicked_at: float | None = None
         self._attack_target: tuple | None = None
         self._kicker_id: int | None = None
+        self.placer = BallPlacer(self)
         self.timing = 0.0
         self.frames = 0
 
@@ -422,17 +571,25 @@ class Soccer:
         max_speed: float,
         ball_radius: float | None,
         dribble: int = 0,
+        face: np.ndarray | None = None,
+        avoid: bool = True,
+        extra: np.ndarray | None = None,
     ) -> RobotCommand:
         """A command moving robot ``row`` to ``target`` facing the ball (module docstring:
-        Paths); ``ball_radius``: the ball is an obstacle of that radius (None: not)."""
+        Paths); ``ball_radius``: the ball is an obstacle of that radius (None: not);
+        ``face``: the point to face instead of the ball; ``avoid``: False goes straight;
+        ``extra``: more obstacle circles ``(x, y, r)``."""
         rid = int(world.robot_ids[row])
         pos = world.robots[row, :2]
         goal = np.asarray(target, dtype=np.float64)
         obstacles = world_obstacles(world, row, robot=self.robot)
         if ball_radius is not None:
             obstacles = np.vstack([obstacles, [[world.ball[0], world.ball[1], ball_radius]]])
+        if extra is not None and len(extra):
+            obstacles = np.vstack([obstacles.reshape(-1, 3), extra])
         aim = goal
-        if self.config.plan_paths and len(obstacles) and not segment_is_clear(pos, goal, obstacles):
+        if (avoid and self.config.plan_paths and len(obstacles)
+                and not segment_is_clear(pos, goal, obstacles)):  # fmt: skip
             aim = self._planned_aim(rid, pos, goal, obstacles)
         final = 0.0 if aim is goal else min(0.5, max_speed)
         v = go_to(
@@ -448,7 +605,7 @@ class Soccer:
         if speed > max_speed:
             v = v * (max_speed / speed)
         self._previous[rid] = v
-        omega = self._face(world, row, world.ball[:2])
+        omega = self._face(world, row, world.ball[:2] if face is None else face)
         vx, vy = to_robot_frame(v, float(world.robots[row, 2]) + 0.5 * omega * self.dt)
         return RobotCommand.from_si(rid, vx, vy, omega, dribble=dribble)
 
@@ -552,6 +709,7 @@ class Soccer:
         self._ball_start = world.ball[:2].copy()
         self._kicker_id = None
         self._ids_roles = {}  # a restart's roles are its own, not latched from before it
+        self.placer.reset(None)
 
     def step(
         self,
@@ -622,7 +780,23 @@ class Soccer:
         out: dict[int, RobotCommand] = {}
         keep_out = cfg.stop_radius_m
 
-        if play in _KEEP_OUT:
+        dest = None
+        if play in _PLACEMENT and referee is not None and referee.designated_position:
+            dest = np.asarray(referee.designated_position, dtype=np.float64)
+        if play in _PLACEMENT and dest is not None:
+            placer = kicker if play is Strategy.BALL_PLACEMENT_OURS else None
+            if placer is not None and (
+                self.placer.destination is None
+                or float(np.hypot(*(self.placer.destination - dest))) > 0.05
+            ):
+                self.placer.reset(dest)
+            for r in ours:
+                if r == placer:
+                    out[r] = self.placer.command(world, r)
+                else:
+                    p = targets.get(r, world.robots[r, :2].copy())
+                    out[r] = self._keep_off_placement(world, r, p, dest)
+        elif play in _KEEP_OUT or play in _PLACEMENT:
             for r in ours:
                 p = targets.get(r, world.robots[r, :2].copy())
                 p = self._clip_field(self._outside(p, ball, keep_out + 0.05))
@@ -664,6 +838,24 @@ class Soccer:
                         world, r, p, cfg.max_speed_m_s, radius if r != kicker else 0.15
                     )
         return [out[r] for r in ours]
+
+    def _keep_off_placement(
+        self, world: WorldArrays, row: int, target: np.ndarray, dest: np.ndarray
+    ) -> RobotCommand:
+        """Robot ``row`` towards ``target`` kept off the placement: outside the stadium of
+        :attr:`SoccerConfig.placement_line_m` about the segment ball -> ``dest`` (which
+        holds STOP's circle about the ball), at STOP's speed; a robot inside it leaves it
+        straight by the nearest way, one outside plans around it."""
+        cfg = self.config
+        ball = world.ball[:2]
+        line = max(cfg.placement_line_m, cfg.stop_radius_m)
+        pos = world.robots[row, :2]
+        if segment_distance(pos, ball, dest) < line:
+            goal = self._clip_field(outside_segment(pos, ball, dest, line + 0.1))
+            return self._move(world, row, goal, cfg.stop_speed_m_s, None, avoid=False)
+        goal = self._clip_field(outside_segment(np.asarray(target, float), ball, dest, line + 0.05))
+        corridor = segment_obstacles(ball, dest, line)
+        return self._move(world, row, goal, cfg.stop_speed_m_s, None, extra=corridor)
 
     def _kicker_command(
         self, world: WorldArrays, row: int, receiver: int | None, sign: float = 1.0
