@@ -64,6 +64,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vision-latency-ms", type=float, default=0.0,
                         help="vision latency the packets' stamps do not show, added to the "
                         "tracker's prediction (dragons sim --serve: 35)")  # fmt: skip
+    parser.add_argument("--sync", choices=("vision", "clock"), default="vision",
+                        help="start each frame when a vision datagram arrives (default; 0.9-1.25 "
+                        "frames apart) or on a free-running 60 Hz clock")  # fmt: skip
     parser.add_argument("--timing-log", default=None, metavar="FILE",
                         help="write a line per radio frame sent (its times) to FILE "
                         "(baselines.host_timing reads it)")  # fmt: skip
@@ -121,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         )
         loop = HostLoop(rserver, soccer, log=lambda s: print(s, flush=True),
                         log_every=args.log_every)  # fmt: skip
-        loop.run(args.seconds)
+        loop.run(args.seconds, sync=args.sync)
         print(f"dragons host: {loop.frames} frames, {loop.sent} sent; malformed "
               f"{rserver.malformed()}", flush=True)  # fmt: skip
     return 0

@@ -399,6 +399,8 @@ def two_process_episodes(
     from host.referee_script import RefereeSender, ScriptCommand, TeamDefaults, build_message
 
     cfg = default_config()
+    if timing_dir is not None:
+        Path(timing_dir).mkdir(parents=True, exist_ok=True)
     host_vision, referee_port = _free_port(), _free_port()
     judge = _Judge(host_vision)
     sim = host = sender = ctl = None

@@ -20,9 +20,15 @@ from host.referee import Strategy
 from host.rserver import Rserver
 from host.soccer import Soccer
 
-__all__ = ["FrameTimes", "HostLoop"]
+__all__ = ["SYNC_MODES", "FrameTimes", "HostLoop"]
 
 FRAME_DT = 1.0 / 60.0
+SYNC_MODES = ("clock", "vision")
+VISION_SYNC_MIN = 0.9
+"""With ``sync="vision"``, a frame begins no sooner than this many frame periods after the
+previous one (a second camera's datagram does not start another frame at once)."""
+VISION_SYNC_MAX = 1.25
+"""... and no later than this many without a vision datagram (the tracker predicts)."""
 
 
 @dataclass
@@ -113,10 +119,29 @@ class HostLoop:
         )
         self.times = FrameTimes()
 
-    def run(self, seconds: float | None = None, clock: Callable[[], float] = time.monotonic) -> int:
+    def run(
+        self,
+        seconds: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sync: str = "clock",
+    ) -> int:
         """Frames at 60 Hz until ``seconds`` have passed (None: until interrupted) or a
         replayed log (:class:`~host.vision_replay.LogVision`) is played out; returns the
-        frames stepped."""
+        frames stepped.
+
+        ``sync``: ``"clock"``, frames on a free-running 60 Hz schedule; ``"vision"``, a frame
+        as soon as a vision datagram arrives (:data:`VISION_SYNC_MIN` to
+        :data:`VISION_SYNC_MAX` frames after the previous frame began; without vision, at
+        the latter), so that each frame sees the newest camera frame at once and its
+        command leaves a fixed time after it, whatever the phase between the two clocks (a
+        free-running host clock near the camera's frame boundary sends 0 or 2 commands in
+        a simulator frame: ``baselines.host_timing``). A vision source without a socket (a
+        replayed log) runs on the clock."""
+        if sync not in SYNC_MODES:
+            raise ValueError(f"sync must be one of {SYNC_MODES}, got {sync!r}")
+        fileno = getattr(self.rserver.vision, "fileno", None)
+        if sync == "vision" and fileno is not None:
+            return self._run_on_vision(seconds, clock, fileno())
         start = clock()
         n = 0
         while seconds is None or n < round(seconds / FRAME_DT):
@@ -130,4 +155,27 @@ class HostLoop:
                 time.sleep(wait)
             else:
                 self.times.late += 1
+        return n
+
+    def _run_on_vision(self, seconds: float | None, clock: Callable[[], float], fd: int) -> int:
+        import select
+
+        start = clock()
+        end = None if seconds is None else start + seconds
+        n = 0
+        began = start - VISION_SYNC_MAX * FRAME_DT
+        while end is None or clock() < end:
+            earliest = began + VISION_SYNC_MIN * FRAME_DT
+            latest = began + VISION_SYNC_MAX * FRAME_DT
+            now = clock()
+            if now < earliest:
+                time.sleep(earliest - now)
+                now = clock()
+            if now < latest:
+                select.select([fd], [], [], latest - now)
+            began = clock()
+            if began - latest > 0.5 * FRAME_DT:
+                self.times.late += 1
+            self.step()
+            n += 1
         return n

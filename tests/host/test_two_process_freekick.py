@@ -3,11 +3,12 @@
 ``dragons sim --serve`` and ``dragons host`` as subprocesses (:func:`baselines.host_freekick.
 two_process_episodes`): each of CirclePass-v0's starts is teleported by ``SimulatorCommand``
 under HALT, a DIRECT_FREE_BLUE referee message starts the kick and the pass is judged from
-the SSL-Vision packets. The check is behavioural: the host receives at least as many passes
-as the in-process env on the same starts, less one (real time, so a restart's outcome can
-differ from the env's by the vision noise; no timing is asserted). The exported residual
-falls short of that so far (12 of 20 over 20 starts): its case asserts the kicks and marks
-the receive criterion an expected failure when it is not met.
+the SSL-Vision packets, every packet of them (as the env judges every frame). The check is
+behavioural: the host receives at least as many passes as the in-process env on the same
+starts, less one (real time, so a restart's outcome can differ from the env's by the vision
+noise; no timing is asserted), classical and with the exported residual. (The residual's
+earlier 12 of 20 was the judge's: it looked at the latest ball once every 0.1 s and missed
+passes that reached the receiver and bounced off; ``results/host/freekick_factors.md``.)
 """
 
 from __future__ import annotations
@@ -64,12 +65,5 @@ def test_two_process_free_kicks_pass_about_as_often_as_the_env(tmp_path, residua
     wins = sum(s for s, _ in env)
     got = sum(s for s, _ in host)
     assert len(host) == N
-    if residual:
-        # through two real-time processes the exported residual receives only 12 of 20 on
-        # seeds 0-19 (every one kicked) against the env's 20 of 20
-        # (results/host/freekick_two_process_residual.json): the kicks are asserted, the
-        # issue's criterion is an expected failure until that gap is explained
-        assert sum(k for _, k in host) >= N - 1, f"host kicked: {host}"
-        if got < wins - 1:
-            pytest.xfail(f"residual over two processes: host {got}/{N} vs env {wins}/{N}")
+    assert sum(k for _, k in host) >= N - 1, f"host kicked: {host}"
     assert got >= wins - 1, f"host {got}/{N} vs env {wins}/{N}: {host}"
