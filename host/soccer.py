@@ -9,8 +9,8 @@ NORMAL_PLAY unless configured), assigns a role to each of our robots and returns
 
 * ``goalie``: the robot whose id is the goalkeeper's (:attr:`SoccerConfig.goalie_id` when
   set, else the referee's ``goalkeeper`` of our team; none when that robot is absent);
-* ``kicker``: for our restarts (FREE_KICK_OURS, KICKOFF_OURS, PENALTY_OURS) and normal play,
-  the other robot nearest to the ball;
+* ``kicker``: for our restarts (FREE_KICK_OURS, KICKOFF_OURS, PENALTY_OURS,
+  BALL_PLACEMENT_OURS: the placer) and normal play, the other robot nearest to the ball;
 * ``receiver``: for FREE_KICK_OURS and KICKOFF_OURS, the next nearest to the ball;
 * ``defender``: of the rest, the :attr:`SoccerConfig.n_defenders` nearest to our goal;
 * ``supporter``: everyone else.
@@ -20,15 +20,27 @@ in normal play the kicker is re-chosen every frame with a hysteresis of
 :attr:`SoccerConfig.kicker_hysteresis_m` (the current kicker keeps the ball unless another
 robot is that much nearer).
 
-**Behaviour per strategy** (the minimal first version; what is not listed stands still):
+**Behaviour per strategy** (what is not listed stands still):
 
 * HALT: every robot a zero command (zero velocity, no kick, no dribbler), still sent every
   frame so the firmware's watchdog never trips.
 * STOP, and the restarts of the other team (FREE_KICK_THEIRS, KICKOFF_THEIRS,
-  PENALTY_THEIRS) and ball placement of either team (not implemented: treated as STOP):
-  every robot goes to its role's position moved out of a :attr:`SoccerConfig.stop_radius_m`
-  (0.6 m) circle about the ball, at most :attr:`SoccerConfig.stop_speed_m_s` (1.2 m/s,
-  under the rules' 1.5 m/s), facing the ball, the ball an obstacle of that radius.
+  PENALTY_THEIRS): every robot goes to its role's position moved out of a
+  :attr:`SoccerConfig.stop_radius_m` (0.6 m) circle about the ball, at most
+  :attr:`SoccerConfig.stop_speed_m_s` (1.2 m/s, under the rules' 1.5 m/s), facing the ball,
+  the ball an obstacle of that radius. Under KICKOFF_THEIRS the positions are the kick-off
+  formation's (our half, outside the centre circle); under PENALTY_THEIRS the goalie stands
+  on our goal line between the ball and the goal's centre and everyone else
+  :data:`PENALTY_BEHIND_M` + 0.1 m behind the ball.
+* BALL_PLACEMENT_OURS (with the referee's designated position): the placer
+  (:class:`BallPlacer`) takes the ball on its dribbler and carries it to the position, at
+  most :attr:`SoccerConfig.placement_speed_m_s`, until it lies within a third of
+  :attr:`SoccerConfig.placement_tolerance_m` (the rules' 0.15 m), then releases it and backs
+  off 0.25 m; the others as under BALL_PLACEMENT_THEIRS.
+* BALL_PLACEMENT_THEIRS: as STOP, and every robot keeps
+  :attr:`SoccerConfig.placement_line_m` (0.6 m) off the segment from the ball to the
+  designated position (a robot inside leaves it by the nearest way; the others plan around
+  it). A placement without a designated position is played as STOP.
 * FREE_KICK_OURS (throw-ins, corners, free kicks): the kicker runs the skill of
   ``skills["free_kick"]`` (``circle_pass``) towards the receiver's point, the receiver's
   position when the set piece began (with a residual policy, :class:`ResidualSkill`, the
@@ -41,7 +53,14 @@ robot is that much nearer).
 * KICKOFF_OURS: formation positions in our half outside the centre circle; the kicker
   behind the ball; after the referee's NORMAL_START the kicker plays ``skills["attack"]``
   (``dynamic_kick``) at the opponent goal.
-* PENALTY_OURS: the kicker plays ``skills["attack"]`` at the goal; the others as in STOP.
+* PENALTY_OURS: the kicker waits behind the ball, the others :data:`PENALTY_BEHIND_M` + 0.1 m
+  behind it (the goalie in our goal); after NORMAL_START the kicker plays
+  ``skills["attack"]`` at a point inside the post away from the other team's robot nearest
+  the goal's centre (their goalie).
+* The referee's command stays after a restart is taken: once the ball has moved
+  :attr:`SoccerConfig.in_play_m` from where it lay (at NORMAL_START for kick-offs and
+  penalties; for FREE_KICK_THEIRS from where it lay when the command came) the team plays
+  NORMAL_PLAY.
 * NORMAL_PLAY: the kicker plays ``skills["attack"]`` (``dynamic_kick``) at the centre of the
   opponent goal; the goalie holds the goal line between the ball and the goal centre; the
   defenders stand between the ball and our goal outside the defense area; the supporters
@@ -136,6 +155,12 @@ _KEEP_OUT = (
     Strategy.PENALTY_THEIRS,
 )
 _PLACEMENT = (Strategy.BALL_PLACEMENT_OURS, Strategy.BALL_PLACEMENT_THEIRS)
+_AFTER_START = (Strategy.KICKOFF_OURS, Strategy.KICKOFF_THEIRS, Strategy.PENALTY_OURS,
+                Strategy.PENALTY_THEIRS)  # fmt: skip
+_IN_PLAY_AFTER_MOVE = (*_AFTER_START, Strategy.FREE_KICK_THEIRS)
+PENALTY_BEHIND_M = 0.4
+"""Under a penalty every robot but the kicker and the defending goalie stays this far behind
+the ball (rules 2015: 0.4 m; ours keep 0.1 m more)."""
 
 
 def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -538,6 +563,7 @@ class Soccer:
         self._attack_target: tuple | None = None
         self._kicker_id: int | None = None
         self.placer = BallPlacer(self)
+        self._start_ball: np.ndarray | None = None
         self.timing = 0.0
         self.frames = 0
 
@@ -710,6 +736,7 @@ class Soccer:
         self._kicker_id = None
         self._ids_roles = {}  # a restart's roles are its own, not latched from before it
         self.placer.reset(None)
+        self._start_ball = None  # where the ball lay at NORMAL_START
 
     def step(
         self,
@@ -755,6 +782,15 @@ class Soccer:
                     slow and world.t - self._kicked_at > 0.5
                 ):
                     self.strategy = Strategy.NORMAL_PLAY
+        # a kick-off or penalty after NORMAL_START, or their free kick, whose ball has moved
+        # is in play (the referee's command stays until the next stoppage)
+        started = referee is not None and referee.command == Command.NORMAL_START
+        if raw in _AFTER_START and started and self._start_ball is None:
+            self._start_ball = ball.copy()
+        origin = self._start_ball if raw in _AFTER_START else self._ball_start
+        if raw in _IN_PLAY_AFTER_MOVE and origin is not None:
+            if float(np.hypot(*(ball - origin))) > cfg.in_play_m:
+                self.strategy = Strategy.NORMAL_PLAY
         play = self.strategy
         latched = play is raw and raw in _OUR_RESTARTS and self._ids_roles
         kicker_row = None
@@ -775,8 +811,10 @@ class Soccer:
         if kicker is not None and int(ids[kicker]) != self._kicker_id:
             self._kicker_id = int(ids[kicker])
             self._attack_target = None
-        kickoff = play is Strategy.KICKOFF_OURS
+        kickoff = play in (Strategy.KICKOFF_OURS, Strategy.KICKOFF_THEIRS)
         targets = self._positions(world, roles, sign, kickoff)
+        if play in (Strategy.PENALTY_OURS, Strategy.PENALTY_THEIRS):
+            targets = self._penalty_positions(world, roles, targets, sign, play)
         out: dict[int, RobotCommand] = {}
         keep_out = cfg.stop_radius_m
 
@@ -799,7 +837,8 @@ class Soccer:
         elif play in _KEEP_OUT or play in _PLACEMENT:
             for r in ours:
                 p = targets.get(r, world.robots[r, :2].copy())
-                p = self._clip_field(self._outside(p, ball, keep_out + 0.05))
+                if not (play is Strategy.PENALTY_THEIRS and roles.get(r) is Role.GOALIE):
+                    p = self._clip_field(self._outside(p, ball, keep_out + 0.05))
                 out[r] = self._move(world, r, p, cfg.stop_speed_m_s, keep_out)
         elif play is Strategy.FREE_KICK_OURS:
             if receiver is not None and self._receive_point is None:
@@ -821,13 +860,14 @@ class Soccer:
                     p = self._clip_field(self._outside(p, ball, keep_out + 0.05))
                     out[r] = self._move(world, r, p, cfg.max_speed_m_s, keep_out)
         else:  # normal play, our kick-off, our penalty
-            started = referee is not None and referee.command == Command.NORMAL_START
-            attack = kicker is not None and (not kickoff or started)
+            penalty = play is Strategy.PENALTY_OURS
+            attack = kicker is not None and (not (kickoff or penalty) or started)
             for r in ours:
                 if r == kicker and attack:
                     if self._attack_target is None:
-                        self._attack_target = tuple(opp)
-                        self._attack.reset(opp)
+                        aim = self._penalty_aim(world, opp) if penalty else opp
+                        self._attack_target = tuple(aim)
+                        self._attack.reset(aim)
                     out[r] = self._attack(world, r)
                 else:
                     p = targets.get(r, world.robots[r, :2].copy())
@@ -838,6 +878,48 @@ class Soccer:
                         world, r, p, cfg.max_speed_m_s, radius if r != kicker else 0.15
                     )
         return [out[r] for r in ours]
+
+    def _penalty_positions(
+        self, world: WorldArrays, roles: dict[int, Role], targets: dict[int, np.ndarray],
+        sign: float, play: Strategy,
+    ) -> dict[int, np.ndarray]:  # fmt: skip
+        """Penalty positions: ours, the kicker behind the ball facing their goal; theirs, the
+        goalie on our goal line between the ball and the goal's centre; everyone else
+        :data:`PENALTY_BEHIND_M` + 0.1 m behind the ball (farther from the goal attacked)."""
+        f, ball = self.field, world.ball[:2]
+        toward = sign if play is Strategy.PENALTY_OURS else -sign  # the kick's direction
+        line = ball[0] - toward * (PENALTY_BEHIND_M + 0.1)
+        out = {}
+        for r, role in roles.items():
+            p = targets.get(r, world.robots[r, :2].copy())
+            if play is Strategy.PENALTY_OURS and role is Role.KICKER:
+                out[r] = ball - np.array([toward * 0.25, 0.0])
+                continue
+            if play is Strategy.PENALTY_THEIRS and role is Role.GOALIE:
+                half = f.goal_width_m / 2 - self.robot.geometry.radius_m
+                y = min(half, max(-half, float(ball[1]) * 0.5))
+                x = f.half_length_m - 0.8 * self.robot.geometry.radius_m  # touching the line
+                out[r] = np.array([-sign * x, y])
+                continue
+            if play is Strategy.PENALTY_OURS and role is Role.GOALIE:
+                out[r] = p  # in our own goal, far behind the ball
+                continue
+            if toward * (p[0] - line) > 0.0:
+                p = np.array([line, p[1]])
+            out[r] = self._clip_field(p)
+        return out
+
+    def _penalty_aim(self, world: WorldArrays, opp: np.ndarray) -> np.ndarray:
+        """Where our penalty is shot: inside the goal's post on the side away from the
+        other team's robot nearest the goal's centre (their goalie; the +y post without)."""
+        f = self.field
+        theirs = np.flatnonzero(world.robot_team != self.team_code)
+        side = 1.0
+        if theirs.size:
+            d = np.hypot(*(world.robots[theirs, :2] - opp).T)
+            keeper = world.robots[theirs[int(np.argmin(d))], :2]
+            side = -1.0 if keeper[1] > 0.0 else 1.0
+        return np.array([opp[0], side * (f.goal_width_m / 2 - 0.12)])
 
     def _keep_off_placement(
         self, world: WorldArrays, row: int, target: np.ndarray, dest: np.ndarray

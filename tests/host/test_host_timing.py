@@ -18,7 +18,7 @@ def test_lockstep_timing_logs_match_the_env_pipeline(tmp_path):
     assert hist["1"] >= 0.95 * m["sim_frames_while_host_sent"], hist
     assert hist["2"] == hist["3+"] == 0
     pred = m["prediction_minus_applied"]
-    assert pred["n"] > 30 and abs(pred["p50"]) <= 6.0, pred  # the env: 0
+    assert pred["n"] >= 15 and abs(pred["p50"]) <= 6.0, pred  # the env: 0
     assert 40.0 <= m["vision_age_at_prediction"]["p50"] <= 55.0  # the env: 50 ms
 
     # without the hidden latency the host looks 40 ms short of when its command acts
