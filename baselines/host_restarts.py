@@ -151,7 +151,7 @@ def main(argv: list[str]) -> int:
         print(r)
     scored = sum(r["scored"] for r in rows)
     print(f"our penalties: {scored}/{n} scored against a standing goalie")
-    theirs = positions_under(Command.PREPARE_PENALTY_YELLOW, np.array([-3.5, 0.0]))
+    theirs = positions_under(Command.PREPARE_PENALTY_YELLOW, np.array([-3.5, 0.0]), seconds=8.0)
     kick = positions_under(Command.PREPARE_KICKOFF_YELLOW, np.array([0.0, 0.0]))
     print(f"their penalty: goalie at x {theirs['robots'][0, 0]:.2f}, the others' x "
           f"{np.round(theirs['robots'][1:, 0], 2).tolist()} (ball x -3.5)")  # fmt: skip
