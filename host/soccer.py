@@ -732,7 +732,8 @@ class Soccer:
         self._receive_point = None
         self._kicked_at = None
         self._attack_target = None
-        self._ball_start = world.ball[:2].copy()
+        # where the ball lay when the command came (None until the tracker has seen it)
+        self._ball_start = world.ball[:2].copy() if world.ball_visible else None
         self._kicker_id = None
         self._ids_roles = {}  # a restart's roles are its own, not latched from before it
         self.placer.reset(None)
@@ -765,6 +766,14 @@ class Soccer:
             self._previous.clear()
             self.roles = {}
             return [RobotCommand(robot_id=int(ids[r])) for r in ours]
+        if self._ball_start is None:
+            if not world.ball_visible:
+                # no ball seen yet (a first camera frame without it): no roles or set piece
+                # from a ball at the origin; hold still until it is seen
+                self.roles = {}
+                return [self._move(world, r, world.robots[r, :2], cfg.stop_speed_m_s, None)
+                        for r in ours]  # fmt: skip
+            self._ball_start = world.ball[:2].copy()
         sign = self.attack_sign(referee)
         own, opp = self._goals(sign)
         ball = world.ball[:2]

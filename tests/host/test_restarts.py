@@ -76,3 +76,26 @@ def test_a_restart_whose_ball_moved_is_normal_play(strategy):
         assert s.strategy is play
         s.step(_world((0.3, 0.0), 0.3), play, start)
     assert s.strategy is Strategy.NORMAL_PLAY
+
+
+def test_a_restart_before_the_ball_is_seen_waits_for_it():
+    """A first world without the ball (a camera frame that missed it: the tracker reports
+    it at the origin, not visible) neither assigns the set piece's roles from the origin nor
+    counts the ball's appearance as the kick (lock-step seed 2 played normal play before)."""
+    from dataclasses import replace
+
+    from host.referee import Strategy
+    from host.soccer import Role, Soccer
+
+    s = Soccer()
+    near, far = (-2.5, -2.8), (-1.4, -0.3)  # robot 0 at the ball, robot 1 nearer the origin
+    blind = _world((0.0, 0.0), 0.0)
+    rows = np.array([[*near, 0, 0, 0, 0], [*far, 0, 0, 0, 0]], dtype=float)
+    blind = replace(blind, ball_visible=False, robots=rows)
+    cmds = s.step(blind, Strategy.FREE_KICK_OURS)
+    assert s.roles == {} and all(c.speed == 0 for c in cmds)
+    seen = replace(blind, t=0.1, ball_visible=True, ball=np.array([-2.45, -2.9, 0.0215, 0, 0, 0]))
+    for k in range(40):
+        s.step(replace(seen, t=0.1 + k / 60.0), Strategy.FREE_KICK_OURS)
+    assert s.roles == {0: Role.KICKER, 1: Role.RECEIVER}
+    assert s.strategy is Strategy.FREE_KICK_OURS
