@@ -5,7 +5,8 @@
 residual policy's inference), the team's 71-byte frame built and sent (``encode``).
 :meth:`HostLoop.run` paces frames at 60 Hz on the monotonic clock (a frame that ends late
 starts the next at once; the schedule is not caught up) and, every ``log_every`` frames,
-prints one line: the mean time split per frame in ms and the malformed datagram counts.
+prints one line: the mean time split per frame in ms and the malformed datagram counts;
+``run(sync="vision")`` starts each frame when a vision datagram arrives instead.
 
 Before the first detection nothing is sent (the robots are not known yet).
 """
