@@ -77,8 +77,7 @@ def analyse(host_log: str | Path, sim_log: str | Path, team: int = 0) -> dict:
     ok = idx >= 0
     phase = h[ok, 1] - drains[idx[ok]]
     phase = phase[phase < 2 * FRAME_DT]  # a gap in the simulator's frames left out
-    # the commands the simulator took, joined by sequence (sequences wrap at 65536: the
-    # latest host frame of that sequence sent before the drain)
+    # the commands the simulator took, joined by sequence (sequences wrap at 65536)
     taken = s_live[s_live[:, seq_col] >= 0]
     by_seq: dict[int, list[int]] = {}
     for i, q in enumerate(h[:, 0].astype(int)):
@@ -86,10 +85,11 @@ def analyse(host_log: str | Path, sim_log: str | Path, team: int = 0) -> dict:
     pred, age = [], []
     for t_wall, t_sim, q in zip(taken[:, 0], taken[:, 1], taken[:, seq_col].astype(int),
                                 strict=True):  # fmt: skip
-        cands = [i for i in by_seq.get(q, []) if h[i, 1] <= t_wall + 0.5]
+        cands = by_seq.get(q, [])
         if not cands:
             continue
-        i = cands[-1]
+        # one per 65536 frames (18 min); of several, the nearest in time
+        i = min(cands, key=lambda j: abs(h[j, 1] - t_wall))
         pred.append(h[i, 2] - t_sim)
         age.append(t_wall - h[i, 1])
     sent_seqs = set(h[:, 0].astype(int).tolist())

@@ -51,8 +51,12 @@ robot is that much nearer).
   :attr:`SoccerConfig.after_kick_s`, or until the ball is nearly still, and then the team
   plays NORMAL_PLAY (the referee never says when a free kick was taken).
 * KICKOFF_OURS: formation positions in our half outside the centre circle; the kicker
-  behind the ball; after the referee's NORMAL_START the kicker plays ``skills["attack"]``
-  (``dynamic_kick``) at the opponent goal.
+  behind the ball, the receiver at its point; after the referee's NORMAL_START the kicker
+  passes to the receiver as in our free kick (the classical ``skills["free_kick"]``; a
+  residual policy was trained on throw-ins only), and after the kick as there.
+* After our restart's kick (free kick, kick-off, penalty) its kicker is not given the
+  kicker role again until another robot has come :data:`DOUBLE_TOUCH_M` near the ball (the
+  rules' double touch).
 * PENALTY_OURS: the kicker waits behind the ball, the others :data:`PENALTY_BEHIND_M` + 0.1 m
   behind it (the goalie in our goal); after NORMAL_START the kicker plays
   ``skills["attack"]`` at a point inside the post away from the other team's robot nearest
@@ -157,7 +161,12 @@ _KEEP_OUT = (
 _PLACEMENT = (Strategy.BALL_PLACEMENT_OURS, Strategy.BALL_PLACEMENT_THEIRS)
 _AFTER_START = (Strategy.KICKOFF_OURS, Strategy.KICKOFF_THEIRS, Strategy.PENALTY_OURS,
                 Strategy.PENALTY_THEIRS)  # fmt: skip
-_IN_PLAY_AFTER_MOVE = (*_AFTER_START, Strategy.FREE_KICK_THEIRS)
+_IN_PLAY_AFTER_MOVE = (Strategy.KICKOFF_THEIRS, Strategy.PENALTY_OURS, Strategy.PENALTY_THEIRS,
+                       Strategy.FREE_KICK_THEIRS)  # fmt: skip
+DOUBLE_TOUCH_M = 0.14
+"""After our restart's kick its kicker may not play the ball again until another robot has
+come this close to the ball (centre to centre: a touch, about the robot's and ball's radii
+and 3 cm)."""
 PENALTY_BEHIND_M = 0.4
 """Under a penalty every robot but the kicker and the defending goalie stays this far behind
 the ball (rules 2015: 0.4 m; ours keep 0.1 m more)."""
@@ -290,12 +299,15 @@ def assign_roles(
     n_defenders: int,
     kicker: int | None = None,
     hysteresis_m: float = 0.0,
+    barred: int | None = None,
 ) -> dict[int, Role]:
     """Row -> role for our robots' ``rows`` (module docstring: Roles).
 
     Args:
         kicker: the current kicker's row, kept unless another robot is ``hysteresis_m``
             nearer to the ball.
+        barred: a row that may not be the kicker while another robot can (the kicker of
+            our restart before another robot touched the ball: the double touch).
     """
     ids = world.robot_ids
     ball = world.ball[:2]
@@ -310,8 +322,9 @@ def assign_roles(
         return (float(np.hypot(*(world.robots[r, :2] - ball))), int(ids[r]))
 
     if free and (strategy in _OUR_RESTARTS or strategy is Strategy.NORMAL_PLAY):
-        best = min(free, key=to_ball)
-        if kicker in free and to_ball(kicker)[0] <= to_ball(best)[0] + hysteresis_m:
+        allowed = [r for r in free if r != barred] or free
+        best = min(allowed, key=to_ball)
+        if kicker in allowed and to_ball(kicker)[0] <= to_ball(best)[0] + hysteresis_m:
             best = kicker
         out[best] = Role.KICKER
         free.remove(best)
@@ -547,6 +560,9 @@ class Soccer:
             else ResidualSkill(policy, cfg.skills["free_kick"], self.field, self.action)
         )
         self._free_kick = self.residual or SKILLS[cfg.skills["free_kick"]]()
+        self._kickoff_pass = SKILLS[cfg.skills["free_kick"]]()  # classical: the residual
+        # was trained on throw-ins
+        self._barred: int | None = None  # our restart's kicker, until another robot touches
         self._attack = SKILLS[cfg.skills["attack"]]()
         self._planner = ERRT(np.random.default_rng(cfg.seed))
         self._bounds = field_bounds(self.field, self.robot)
@@ -738,6 +754,7 @@ class Soccer:
         self._ids_roles = {}  # a restart's roles are its own, not latched from before it
         self.placer.reset(None)
         self._start_ball = None  # where the ball lay at NORMAL_START
+        self._barred = None
 
     def step(
         self,
@@ -780,26 +797,32 @@ class Soccer:
         goalie = cfg.goalie_id
         if goalie is None and referee is not None:
             goalie = referee.team(cfg.team).goalkeeper
-        # a free kick whose ball has moved is taken: receive, then play on
-        if raw is Strategy.FREE_KICK_OURS and self._ball_start is not None:
-            moved = float(np.hypot(*(ball - self._ball_start)))
+        started = referee is not None and referee.command == Command.NORMAL_START
+        if raw in _AFTER_START and started and self._start_ball is None:
+            self._start_ball = ball.copy()
+        # our free kick, and our kick-off after NORMAL_START, pass to the receiver; once the
+        # ball has moved the kick is taken: receive, then play on
+        passing = raw is Strategy.FREE_KICK_OURS or (raw is Strategy.KICKOFF_OURS and started)
+        origin = self._start_ball if raw in _AFTER_START else self._ball_start
+        if passing and origin is not None:
+            moved = float(np.hypot(*(ball - origin)))
             if self._kicked_at is None and moved > cfg.in_play_m:
                 self._kicked_at = world.t
+                self._barred = self._kicker_id
             if self._kicked_at is not None:
                 slow = float(np.hypot(*world.ball[3:5])) < 0.1
                 if world.t - self._kicked_at > cfg.after_kick_s or (
                     slow and world.t - self._kicked_at > 0.5
                 ):
                     self.strategy = Strategy.NORMAL_PLAY
-        # a kick-off or penalty after NORMAL_START, or their free kick, whose ball has moved
-        # is in play (the referee's command stays until the next stoppage)
-        started = referee is not None and referee.command == Command.NORMAL_START
-        if raw in _AFTER_START and started and self._start_ball is None:
-            self._start_ball = ball.copy()
-        origin = self._start_ball if raw in _AFTER_START else self._ball_start
-        if raw in _IN_PLAY_AFTER_MOVE and origin is not None:
+        # a penalty after NORMAL_START, their kick-off or free kick, whose ball has moved is
+        # in play (the referee's command stays until the next stoppage)
+        if raw in _IN_PLAY_AFTER_MOVE and origin is not None and self.strategy is raw:
             if float(np.hypot(*(ball - origin))) > cfg.in_play_m:
                 self.strategy = Strategy.NORMAL_PLAY
+                if raw is Strategy.PENALTY_OURS:
+                    self._barred = self._kicker_id
+        self._lift_bar(world)
         play = self.strategy
         latched = play is raw and raw in _OUR_RESTARTS and self._ids_roles
         kicker_row = None
@@ -809,9 +832,10 @@ class Soccer:
         if latched and all(int(ids[r]) in self._ids_roles for r in ours):
             roles = {r: self._ids_roles[int(ids[r])] for r in ours}
         else:
+            barred = [r for r in ours if int(ids[r]) == self._barred]
             roles = assign_roles(
                 world, ours, play, goalie, own, cfg.n_defenders, kicker_row,
-                cfg.kicker_hysteresis_m,
+                cfg.kicker_hysteresis_m, barred[0] if barred else None,
             )  # fmt: skip
             self._ids_roles = {int(ids[r]): role for r, role in roles.items()}
         self.roles = roles
@@ -849,14 +873,18 @@ class Soccer:
                 if not (play is Strategy.PENALTY_THEIRS and roles.get(r) is Role.GOALIE):
                     p = self._clip_field(self._outside(p, ball, keep_out + 0.05))
                 out[r] = self._move(world, r, p, cfg.stop_speed_m_s, keep_out)
-        elif play is Strategy.FREE_KICK_OURS:
+        elif play is Strategy.FREE_KICK_OURS or (play is Strategy.KICKOFF_OURS and started):
+            free_kick = play is Strategy.FREE_KICK_OURS
             if receiver is not None and self._receive_point is None:
                 self._receive_point = world.robots[receiver, :2].copy()
-                self._free_kick.reset(self._receive_point)
+                (self._free_kick if free_kick else self._kickoff_pass).reset(self._receive_point)
             for r in ours:
                 if r == kicker:
                     if self._kicked_at is None and self._receive_point is not None:
-                        out[r] = self._kicker_command(world, r, receiver, sign)
+                        if free_kick:
+                            out[r] = self._kicker_command(world, r, receiver, sign)
+                        else:
+                            out[r] = self._kickoff_pass(world, r)
                     else:
                         out[r] = self._move(world, r, world.robots[r, :2], cfg.max_speed_m_s, None)
                 elif r == receiver and self._receive_point is not None:
@@ -929,6 +957,19 @@ class Soccer:
             keeper = world.robots[theirs[int(np.argmin(d))], :2]
             side = -1.0 if keeper[1] > 0.0 else 1.0
         return np.array([opp[0], side * (f.goal_width_m / 2 - 0.12)])
+
+    def _lift_bar(self, world: WorldArrays) -> None:
+        """The double-touch bar ends when another robot comes :data:`DOUBLE_TOUCH_M` near
+        the ball (or the ball is lost from view)."""
+        if self._barred is None:
+            return
+        if not world.ball_visible:
+            self._barred = None
+            return
+        d = np.hypot(*(world.robots[:, :2] - world.ball[:2]).T)
+        others = (world.robot_ids != self._barred) | (world.robot_team != self.team_code)
+        if bool((others & world.robot_visible & (d < DOUBLE_TOUCH_M)).any()):
+            self._barred = None
 
     def _keep_off_placement(
         self, world: WorldArrays, row: int, target: np.ndarray, dest: np.ndarray

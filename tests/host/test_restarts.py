@@ -54,10 +54,13 @@ def _world(ball_xy, t):
                        robots=robots, robot_visible=np.ones(2, bool))  # fmt: skip
 
 
-@pytest.mark.parametrize("strategy", ["kickoff_ours", "penalty_theirs", "free_kick_theirs"])
+@pytest.mark.parametrize(
+    "strategy", ["penalty_ours", "penalty_theirs", "kickoff_theirs", "free_kick_theirs"]
+)
 def test_a_restart_whose_ball_moved_is_normal_play(strategy):
     """The referee's command stays after the kick: the Soccer module plays on once the ball
-    is in play (moved 0.05 m; after NORMAL_START for kick-offs and penalties)."""
+    is in play (moved 0.05 m; after NORMAL_START for kick-offs and penalties; our kick-off
+    and free kick receive the pass first: ``test_our_kickoff_passes_...``)."""
     from dataclasses import replace
 
     from host.referee import Command, Strategy
@@ -99,3 +102,50 @@ def test_a_restart_before_the_ball_is_seen_waits_for_it():
         s.step(replace(seen, t=0.1 + k / 60.0), Strategy.FREE_KICK_OURS)
     assert s.roles == {0: Role.KICKER, 1: Role.RECEIVER}
     assert s.strategy is Strategy.FREE_KICK_OURS
+
+
+def test_our_kickoff_passes_to_the_receiver_without_a_double_touch():
+    """PREPARE_KICKOFF_BLUE (formation), NORMAL_START after 3 s: the kicker passes to the
+    receiver's point and, once it has kicked, does not come back to the ball before another
+    robot has touched it."""
+    from baselines.host_restarts import referee_episode
+    from host.referee import Command
+
+    poses = np.array([[-4.2, 0.0, 0.0], [-1.5, -0.5, 0.0], [-2.0, 1.5, 0.0]])
+    start = 3.0
+    seen = {"received": False, "double": False, "kicked_by": None}
+
+    def watch(k, truth, loop):
+        s = loop.soccer
+        b = truth.ball[0][:2]
+        robots = truth.robots[0][:, :2]
+        d = np.hypot(*(robots - b).T)
+        if s._kicked_at is not None and seen["kicked_by"] is None:
+            seen["kicked_by"] = s._kicker_id
+            seen["point"] = s._receive_point.copy()
+            seen["away"] = False
+        if seen["kicked_by"] is not None and not seen["received"]:
+            kicker = seen["kicked_by"]
+            seen["away"] |= d[kicker] > 0.2
+            if seen["away"] and d[kicker] < 0.12:
+                seen["double"] = True
+            if np.hypot(*(b - seen["point"])) < 0.15:
+                seen["received"] = True
+        return seen["received"] and k / 60.0 > start + 1.0
+
+    script = [(0.0, Command.PREPARE_KICKOFF_BLUE), (start, Command.NORMAL_START)]
+    referee_episode(poses, (0.0, 0.0), script, start + 5.0, n_blue=3, watch=watch)
+    assert seen["kicked_by"] is not None, seen
+    assert seen["received"] and not seen["double"], seen
+
+
+def test_a_barred_robot_is_not_the_kicker_while_another_can_be():
+    from host.referee import Strategy
+    from host.soccer import Role, assign_roles
+
+    w = _world((-0.25, 0.0), 0.0)  # robot 0 at the ball, robot 1 farther
+    own = np.array([-4.5, 0.0])
+    roles = assign_roles(w, [0, 1], Strategy.NORMAL_PLAY, None, own, 2, kicker=0, barred=0)
+    assert roles[1] is Role.KICKER and roles[0] is not Role.KICKER
+    alone = assign_roles(w, [0], Strategy.NORMAL_PLAY, None, own, 2, barred=0)
+    assert alone[0] is Role.KICKER  # the only robot plays on
