@@ -7,8 +7,9 @@ truth, loop)`` every frame with the ground truth. The yellow robots, when any, g
 commands (they stand where they were put: a goalkeeper for our penalty).
 
 ``python -m baselines.host_restarts [N] [--json PATH]``: N penalties of ours (default 5; the
-kicker's start drawn per seed, a yellow goalie on their goal line) and one of each of
-their penalty and kick-off; prints goals scored and the position checks.
+kicker's start drawn per seed, a yellow goalie on their goal line), our kick-off (a pass)
+and one of each of their penalty and kick-off; prints goals scored, the pass and the
+position checks.
 """
 
 from __future__ import annotations
@@ -112,6 +113,40 @@ def penalty_ours(seed: int, seconds: float = 6.0) -> dict:
     return out
 
 
+def kickoff_ours(start: float = 3.0, seconds: float = 8.0) -> dict:
+    """Our kick-off: PREPARE_KICKOFF_BLUE (the formation) and NORMAL_START after ``start``
+    s; whether the pass reached the receiver's point (0.15 m), and whether the kicker came
+    back to the ball (0.12 m) after leaving it (0.2 m) before that (a double touch)."""
+    from host.referee import Command
+
+    poses = np.array([[-4.2, 0.0, 0.0], [-1.5, -0.5, 0.0], [-2.0, 1.5, 0.0]])
+    seen = {"received": False, "double": False, "kicked_by": None, "time_s": None}
+
+    def watch(k, truth, loop):
+        s = loop.soccer
+        b = truth.ball[0][:2]
+        d = np.hypot(*(truth.robots[0][:, :2] - b).T)
+        if s._kicked_at is not None and seen["kicked_by"] is None:
+            seen["kicked_by"] = s._kicker_id
+            seen["point"] = s._receive_point.copy()
+            seen["away"] = False
+        if seen["kicked_by"] is not None and not seen["received"]:
+            kicker = seen["kicked_by"]
+            seen["away"] |= bool(d[kicker] > 0.2)
+            seen["double"] |= bool(seen["away"] and d[kicker] < 0.12)
+            if np.hypot(*(b - seen["point"])) < 0.15:
+                seen["received"] = True
+                seen["time_s"] = round(k / 60.0 - start, 3)
+        return seen["received"] and k / 60.0 > start + 1.0
+
+    script = [(0.0, Command.PREPARE_KICKOFF_BLUE), (start, Command.NORMAL_START)]
+    referee_episode(poses, (0.0, 0.0), script, seconds, n_blue=3, watch=watch)
+    seen.pop("away", None)
+    if "point" in seen:
+        seen["point"] = seen["point"].tolist()
+    return seen
+
+
 def positions_under(command, ball, seed: int = 0, seconds: float = 4.0) -> dict:
     """Three robots of ours drawn over the whole field (robot 0 our goalie) under
     ``command`` for ``seconds``; their final true positions and the ball's."""
@@ -151,6 +186,9 @@ def main(argv: list[str]) -> int:
         print(r)
     scored = sum(r["scored"] for r in rows)
     print(f"our penalties: {scored}/{n} scored against a standing goalie")
+    kickoff = kickoff_ours()
+    print(f"our kick-off: pass received {kickoff['received']} ({kickoff['time_s']} s after "
+          f"NORMAL_START), double touch {kickoff['double']}")  # fmt: skip
     theirs = positions_under(Command.PREPARE_PENALTY_YELLOW, np.array([-3.5, 0.0]), seconds=8.0)
     kick = positions_under(Command.PREPARE_KICKOFF_YELLOW, np.array([0.0, 0.0]))
     print(f"their penalty: goalie at x {theirs['robots'][0, 0]:.2f}, the others' x "
@@ -163,7 +201,7 @@ def main(argv: list[str]) -> int:
 
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         record = {
-            "penalties_ours": rows, "scored": scored, "n": n,
+            "penalties_ours": rows, "scored": scored, "n": n, "kickoff_ours": kickoff,
             "penalty_theirs_x": theirs["robots"][:, 0].tolist(),
             "kickoff_theirs_xy": kick["robots"].tolist(),
         }  # fmt: skip

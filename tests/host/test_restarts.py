@@ -108,33 +108,9 @@ def test_our_kickoff_passes_to_the_receiver_without_a_double_touch():
     """PREPARE_KICKOFF_BLUE (formation), NORMAL_START after 3 s: the kicker passes to the
     receiver's point and, once it has kicked, does not come back to the ball before another
     robot has touched it."""
-    from baselines.host_restarts import referee_episode
-    from host.referee import Command
+    from baselines.host_restarts import kickoff_ours
 
-    poses = np.array([[-4.2, 0.0, 0.0], [-1.5, -0.5, 0.0], [-2.0, 1.5, 0.0]])
-    start = 3.0
-    seen = {"received": False, "double": False, "kicked_by": None}
-
-    def watch(k, truth, loop):
-        s = loop.soccer
-        b = truth.ball[0][:2]
-        robots = truth.robots[0][:, :2]
-        d = np.hypot(*(robots - b).T)
-        if s._kicked_at is not None and seen["kicked_by"] is None:
-            seen["kicked_by"] = s._kicker_id
-            seen["point"] = s._receive_point.copy()
-            seen["away"] = False
-        if seen["kicked_by"] is not None and not seen["received"]:
-            kicker = seen["kicked_by"]
-            seen["away"] |= d[kicker] > 0.2
-            if seen["away"] and d[kicker] < 0.12:
-                seen["double"] = True
-            if np.hypot(*(b - seen["point"])) < 0.15:
-                seen["received"] = True
-        return seen["received"] and k / 60.0 > start + 1.0
-
-    script = [(0.0, Command.PREPARE_KICKOFF_BLUE), (start, Command.NORMAL_START)]
-    referee_episode(poses, (0.0, 0.0), script, start + 5.0, n_blue=3, watch=watch)
+    seen = kickoff_ours()
     assert seen["kicked_by"] is not None, seen
     assert seen["received"] and not seen["double"], seen
 
