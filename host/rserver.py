@@ -20,7 +20,8 @@ Bad input never raises: each receiver drops a bad datagram whole and counts it b
 Times: the tracker runs on SSL-Vision's clock (``t_capture``). "Now" on that clock is the
 host clock minus the receiver's :attr:`~host.vision_io.VisionReceiver.clock_offset_s` (the
 smallest ``t_received - t_sent`` seen), so that :meth:`Rserver.world` predicts every track
-to the present and compensates the vision latency.
+to the present and compensates the vision latency (plus ``latency_s``, the part of it the
+stamps do not show).
 """
 
 from __future__ import annotations
@@ -137,6 +138,16 @@ class Rserver:
         max_datagrams: the most datagrams each receiver reads a frame: a flood (of bad
             datagrams or of good ones) cannot hold the frame up; what it leaves waits in
             the socket, whose buffer the system drops from when full.
+        latency_s: vision latency that the packets' stamps do not show, added to the
+            tracker's prediction horizon (:meth:`world`): time before SSL-Vision stamps
+            ``t_capture`` (the camera's exposure and transfer), or a sender whose ``t_sent``
+            is not its send time (``dragons sim --serve`` stamps ``t_capture`` + 10 ms of
+            processing and sends 35 ms later, its vision model's transport delay). Default 0:
+            the stamps tell all.
+        timing_log: a text file to write one line per radio frame sent to (None: none):
+            ``H sequence t_send world_t newest_t_capture newest_t_received t_poll`` (s,
+            the host clock and SSL-Vision's; ``baselines.host_timing`` reads it beside the
+            simulator's log to measure the real-time pipeline). Flushed once a second.
 
     Attributes:
         vision, referee, radio, tracker: the parts (``referee`` None without one).
@@ -154,7 +165,12 @@ class Rserver:
         interface: str = "0.0.0.0",
         record: str | None = None,
         max_datagrams: int = MAX_DATAGRAMS_PER_FRAME,
+        timing_log: str | None = None,
+        latency_s: float = 0.0,
     ) -> None:
+        if not (latency_s >= 0.0 and latency_s < 1.0):
+            raise ValueError(f"latency_s must lie in [0, 1) s, got {latency_s!r}")
+        self.latency_s = float(latency_s)
         if max_datagrams < 1:
             raise ValueError(f"max_datagrams must be >= 1, got {max_datagrams!r}")
         self.max_datagrams = int(max_datagrams)
@@ -164,6 +180,9 @@ class Rserver:
         self.tracker = Tracker(tracker_config)
         self.detections = 0
         self.vision = self.referee = self.radio = None
+        self._timing = None
+        self._newest = (float("nan"), float("nan"))  # t_capture, t_received
+        self._t_poll = self._world_t = float("nan")
         try:
             if isinstance(vision, tuple):
                 self.vision = VisionReceiver(vision[0], vision[1], interface=interface,
@@ -175,6 +194,8 @@ class Rserver:
             if referee is not None:
                 self.referee = RefereeReceiver(referee[0], referee[1], interface=interface)
             self.radio = RadioSender(radio, self.team, clock)
+            if timing_log is not None:
+                self._timing = open(timing_log, "w", encoding="ascii")  # noqa: SIM115
         except OSError:
             self.close()
             raise
@@ -182,7 +203,12 @@ class Rserver:
     def poll(self) -> int:
         """Drain both receivers; feed the detections to the tracker in capture order.
         Returns the detection frames applied."""
+        self._t_poll = self._clock()
         dets = self.vision.poll(self.max_datagrams)
+        if dets:
+            last = dets[-1]
+            self._newest = (last.t_capture, float("nan") if last.t_received is None else
+                            last.t_received)  # fmt: skip
         if self.referee is not None:
             self.referee.poll_all(self.max_datagrams)
         applied = self.tracker.update_all(dets) if dets else 0
@@ -195,13 +221,29 @@ class Rserver:
         return None if offset is None else self._clock() - offset
 
     def world(self) -> WorldArrays | None:
-        """The tracker's world predicted to :meth:`now` (None before the first detection)."""
+        """The tracker's world predicted to :meth:`now` plus :attr:`latency_s` (None before
+        the first detection)."""
         t = self.now()
-        return None if t is None or self.detections == 0 else self.tracker.world_arrays(t)
+        if t is None or self.detections == 0:
+            return None
+        t += self.latency_s
+        self._world_t = t
+        return self.tracker.world_arrays(t)
 
     def send(self, commands: Sequence[RobotCommand]) -> bool:
         """Our team's frame for ``commands`` to the radio."""
-        return self.radio.send(commands)
+        sequence = self.radio.sequence
+        ok = self.radio.send(commands)
+        if self._timing is not None:
+            self._log_timing(sequence)
+        return ok
+
+    def _log_timing(self, sequence: int) -> None:
+        tc, tr = self._newest
+        self._timing.write(f"H {sequence} {self._clock():.6f} {self._world_t:.6f} {tc:.6f} "
+                           f"{tr:.6f} {self._t_poll:.6f}\n")  # fmt: skip
+        if sequence % 60 == 0:
+            self._timing.flush()
 
     def malformed(self) -> dict[str, int]:
         """Malformed datagrams so far: ``vision`` and ``referee`` totals, and per kind
@@ -214,7 +256,7 @@ class Rserver:
         return out
 
     def close(self) -> None:
-        for part in (self.vision, self.referee, self.radio):
+        for part in (self.vision, self.referee, self.radio, self._timing):
             if part is not None:
                 part.close()
 
