@@ -193,7 +193,10 @@ function fmt(v, d = 2) { return (v === null || v === undefined) ? "–" : Number
 function skillOf(host, role) {
   if (role === "–") return host.strategy === "halt" ? "halt" : "–";
   if (role === "kicker") {
-    return host.strategy === "free_kick_ours" ? host.skills.free_kick : host.skills.attack;
+    if (host.strategy === "free_kick_ours") return host.skills.free_kick;
+    if (host.strategy === "kickoff_ours") return "kick-off (pass after NORMAL_START)";
+    if (host.strategy === "ball_placement_ours") return "place the ball";
+    return host.skills.attack;
   }
   if (role === "receiver") return "receive";
   return "go to place";
