@@ -5,10 +5,12 @@
 Without ``--config`` the settings come from ``train/hyperparams/<algo>.yml``. The config's
 layout and keys: :mod:`train.config`; the run folder: :mod:`train.trainer`.
 
-``--engine rllib [--address auto|ray://HOST:PORT] [--env-runners N]``: the same config on
-Ray RLlib (:mod:`train.rllib_trainer`, the ``scale`` extra): PPO with parameter sharing over
-``ssl_soccer_v0``, N env runners of ``--fields`` fields each, on a local Ray instance or the
-cluster at ``--address``. A resumed run keeps its engine (``metadata.json``).
+``--engine rllib [--address auto|HOST:PORT|ray://HOST:PORT] [--no-ship-code]
+[--env-runners N]``: the same config on Ray RLlib (:mod:`train.rllib_trainer`, the ``scale``
+extra): PPO with parameter sharing over ``ssl_soccer_v0``, N env runners of ``--fields``
+fields each, on a local Ray instance or the cluster at ``--address`` (whose workers get this
+checkout's packages shipped, unless ``--no-ship-code``: the nodes have them installed). A
+resumed run keeps its engine (``metadata.json``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--address",
         default=None,
-        help="--engine rllib: the Ray cluster (auto or ray://HOST:PORT; default: a local one)",
+        help="--engine rllib: the Ray cluster (auto, HOST:PORT or ray://HOST:PORT; default: "
+        "a local one)",
+    )
+    parser.add_argument(
+        "--no-ship-code",
+        dest="ship_code",
+        action="store_false",
+        default=None,
+        help="--address: the cluster's nodes have this package installed; do not ship the "
+        "checkout's packages to its workers (Ray's runtime_env py_modules)",
     )
     parser.add_argument(
         "--env-runners",
@@ -86,6 +97,8 @@ def _engine(args: argparse.Namespace) -> str:
                 raise UsageError(f"--{flag.replace('_', '-')}: only with --engine rllib")
     elif args.env_runners is not None and args.env_runners < 0:
         raise UsageError(f"--env-runners must be >= 0, got {args.env_runners}")
+    if args.ship_code is not None and args.address is None:
+        raise UsageError("--no-ship-code: only with --address (a local Ray uses this checkout)")
     return engine
 
 
@@ -113,13 +126,20 @@ def _run_rllib(args: argparse.Namespace) -> int:
             address=args.address,
             env_runners=runners,
             progress=args.progress,
+            ship_code=args.ship_code is not False,
             log=_log,
         )
     if args.out is None:
         raise UsageError("--out: name the run folder (or --resume RUN_DIR)")
     cfg = load_config(args.config, args.env, args.algo, overrides_of(args))
     return train_rllib(
-        cfg, args.out, address=args.address, env_runners=runners, progress=args.progress, log=_log
+        cfg,
+        args.out,
+        address=args.address,
+        env_runners=runners,
+        progress=args.progress,
+        ship_code=args.ship_code is not False,
+        log=_log,
     )
 
 

@@ -78,6 +78,8 @@ __all__ = [
     "is_rllib_policy_dir",
     "ppo_config",
     "rllib_config",
+    "code_runtime_env",
+    "runner_probe",
     "start_ray",
     "train_rllib",
 ]
@@ -301,20 +303,43 @@ def _desc(venv: Any) -> dict[str, Any]:
     return describe(venv)
 
 
-def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None) -> bool:
-    """Start (``address=None``) or join (``"auto"``, ``"ray://HOST:PORT"``) Ray; returns
-    whether this call started it (and so should shut it down). An already initialised Ray
-    is used as it is."""
+PACKAGES = ("firmware_model", "classical", "host", "envs", "train", "baselines")
+"""The project's packages, shipped to a cluster's workers (:func:`code_runtime_env`)."""
+
+SHIP_EXCLUDES = ["_build/", "__pycache__/", "*.pyc", "*.so", ".ipynb_checkpoints/"]
+"""Left out of the shipped packages (gitignore patterns, as Ray reads ``excludes``): the
+compiled C libraries (each node builds its own from the shipped ``csrc/``) and caches."""
+
+
+def code_runtime_env() -> dict[str, Any]:
+    """Ray's ``runtime_env`` that ships this checkout's packages (:data:`PACKAGES`) to every
+    worker of the job: ``py_modules`` of the package folders (Ray zips each, without
+    :data:`SHIP_EXCLUDES` and what a ``.gitignore`` inside names, uploads it to the cluster
+    once per content hash and puts the unpacked copy first on the workers' ``sys.path``)."""
+    root = Path(__file__).resolve().parents[1]
+    return {"py_modules": [str(root / p) for p in PACKAGES], "excludes": list(SHIP_EXCLUDES)}
+
+
+def start_ray(
+    address: str | None, env_runners: int, temp_dir: str | None = None, ship_code: bool = True
+) -> bool:
+    """Start (``address=None``) or join (``"auto"``, ``"HOST:PORT"``, ``"ray://HOST:PORT"``)
+    Ray; returns whether this call started it (and so should shut it down). An already
+    initialised Ray is used as it is.
+
+    A local instance's workers import the packages from this checkout (``PYTHONPATH``). A
+    joined cluster's workers get them shipped (:func:`code_runtime_env`) unless
+    ``ship_code`` is false (the cluster's nodes have the package installed)."""
     import ray
 
     if ray.is_initialized():
         return False
-    here = str(Path(__file__).resolve().parents[1])
-    path = os.environ.get("PYTHONPATH", "")
-    if here not in path.split(os.pathsep):  # the workers import train/ and envs/ from here
-        os.environ["PYTHONPATH"] = here + (os.pathsep + path if path else "")
     kw: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}
     if address is None:
+        here = str(Path(__file__).resolve().parents[1])
+        path = os.environ.get("PYTHONPATH", "")
+        if here not in path.split(os.pathsep):  # the workers import train/ and envs/ from here
+            os.environ["PYTHONPATH"] = here + (os.pathsep + path if path else "")
         # Ray runs its workers at nice 15 by default: on a shared machine the env runners,
         # which do the sampling, would yield to every other job while the learner does not
         os.environ.setdefault("RAY_worker_niceness", "0")
@@ -327,6 +352,8 @@ def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None
             kw["_temp_dir"] = str(temp_dir)
     else:
         kw["address"] = address
+        if ship_code:
+            kw["runtime_env"] = code_runtime_env()
     try:
         ray.init(**kw)
     except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -334,6 +361,50 @@ def start_ray(address: str | None, env_runners: int, temp_dir: str | None = None
             raise
         raise ConfigError(f"--address {address!r}: {exc}") from exc
     return True
+
+
+def runner_probe(runner: Any = None) -> dict[str, Any]:
+    """Where an env runner runs: its Ray node id, pid, the folder each of :data:`PACKAGES`
+    was imported from, and each C hot path's library (or ``"numpy: <why>"``, the
+    fallback)."""
+    import importlib
+
+    import ray
+
+    from envs import _frame_native
+    from firmware_model import native
+    from host import _native
+
+    libs: dict[str, str] = {}
+    for name, mod in (("firmware", native), ("frame", _frame_native), ("host", _native)):
+        try:
+            mod.load()
+            libs[name] = str(mod.library_path())
+        except Exception as exc:  # noqa: BLE001 - the fallback, reported
+            libs[name] = f"numpy: {type(exc).__name__}: {exc}"
+    code = {p: str(Path(importlib.import_module(p).__file__).parent) for p in PACKAGES}
+    return {
+        "node_id": ray.get_runtime_context().get_node_id(),
+        "pid": os.getpid(),
+        "code": code,
+        "native": libs,
+    }
+
+
+def ray_placement(algo: Any, address: str | None, shipped: bool) -> dict[str, Any]:
+    """The run's Ray side for ``metadata.json``: the cluster's alive nodes, the driver's
+    node, whether the code was shipped, and :func:`runner_probe` of each remote env runner
+    (none with 0 runners)."""
+    import ray
+
+    runners = algo.env_runner_group.foreach_env_runner(runner_probe, local_env_runner=False)
+    return {
+        "address": address,
+        "code_shipped": shipped,
+        "nodes": sorted(n["NodeID"] for n in ray.nodes() if n.get("Alive")),
+        "driver_node_id": ray.get_runtime_context().get_node_id(),
+        "env_runners": list(runners),
+    }
 
 
 def is_rllib_policy_dir(path: str | Path) -> bool:
@@ -519,6 +590,7 @@ def train_rllib(
     env_runners: int = 2,
     progress: bool = True,
     ray_temp_dir: str | None = None,
+    ship_code: bool = True,
     log=print,
 ) -> int:
     """Train ``cfg`` on RLlib into the run folder ``out`` (or continue it: ``resume``, with
@@ -558,11 +630,12 @@ def train_rllib(
         ckpt = None
     config = ppo_config(cfg, env_runners)  # refuses what RLlib cannot do, before Ray starts
     torch.set_num_threads(cfg["threads"])
-    started = start_ray(address, env_runners, ray_temp_dir)
+    started = start_ray(address, env_runners, ray_temp_dir, ship_code)
     try:
         algo = build_algo(config, run / "ray")
         try:
-            return _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log)
+            placement = ray_placement(algo, address, address is not None and ship_code)
+            return _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, placement)
         finally:
             algo.stop()
     finally:
@@ -586,14 +659,14 @@ def build_algo(config, logdir: Path):
         trainable.DEFAULT_STORAGE_PATH = saved
 
 
-def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log) -> int:
+def _loop(algo, cfg, run, ckpt, env_runners, t0, progress, log, placement) -> int:
     """:func:`train_rllib`'s run on a built algorithm: step 0, iterations, evaluations,
     checkpoints, the end (or Ctrl-C)."""
     from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED
     from torch.utils.tensorboard import SummaryWriter
 
     n_learners = _probe_spaces(env_config(cfg))["learners"]
-    metadata = _metadata(cfg, env_runners)
+    metadata = {**_metadata(cfg, env_runners), "ray": placement}
     if ckpt is None:
         run.mkdir(parents=True, exist_ok=True)
         dump_config(cfg, run / CONFIG)
