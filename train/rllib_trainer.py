@@ -79,7 +79,6 @@ __all__ = [
     "ppo_config",
     "rllib_config",
     "code_runtime_env",
-    "runner_probe",
     "start_ray",
     "train_rllib",
 ]
@@ -363,47 +362,54 @@ def start_ray(
     return True
 
 
-def runner_probe(runner: Any = None) -> dict[str, Any]:
-    """Where an env runner runs: its Ray node id, pid, the folder each of :data:`PACKAGES`
-    was imported from, and each C hot path's library (or ``"numpy: <why>"``, the
-    fallback)."""
-    import importlib
-
-    import ray
-
-    from envs import _frame_native
-    from firmware_model import native
-    from host import _native
-
-    libs: dict[str, str] = {}
-    for name, mod in (("firmware", native), ("frame", _frame_native), ("host", _native)):
-        try:
-            mod.load()
-            libs[name] = str(mod.library_path())
-        except Exception as exc:  # noqa: BLE001 - the fallback, reported
-            libs[name] = f"numpy: {type(exc).__name__}: {exc}"
-    code = {p: str(Path(importlib.import_module(p).__file__).parent) for p in PACKAGES}
-    return {
-        "node_id": ray.get_runtime_context().get_node_id(),
-        "pid": os.getpid(),
-        "code": code,
-        "native": libs,
-    }
-
-
 def ray_placement(algo: Any, address: str | None, shipped: bool) -> dict[str, Any]:
     """The run's Ray side for ``metadata.json``: the cluster's alive nodes, the driver's
-    node, whether the code was shipped, and :func:`runner_probe` of each remote env runner
-    (none with 0 runners)."""
+    node, whether the code was shipped, and where each remote env runner runs (none with 0
+    runners): its Ray node id, pid, the folder each of :data:`PACKAGES` was imported from
+    there, and each C hot path's library (or ``"numpy: <why>"``, the fallback);
+    ``env_runners_unprobed`` counts the runners that did not answer."""
     import ray
 
-    runners = algo.env_runner_group.foreach_env_runner(runner_probe, local_env_runner=False)
+    packages = PACKAGES
+
+    def probe(runner: Any) -> dict[str, Any]:
+        # defined here, so that it travels by value: it runs whatever copy of the packages
+        # the node has (shipped or installed), even one without this function
+        import importlib
+        import os
+        from pathlib import Path
+
+        import ray
+
+        libs: dict[str, str] = {}
+        for name, mod in (
+            ("firmware", "firmware_model.native"),
+            ("frame", "envs._frame_native"),
+            ("host", "host._native"),
+        ):
+            try:
+                lib = importlib.import_module(mod)
+                lib.load()
+                libs[name] = str(lib.library_path())
+            except Exception as exc:  # noqa: BLE001 - the fallback, reported
+                libs[name] = f"numpy: {type(exc).__name__}: {exc}"
+        code = {p: str(Path(importlib.import_module(p).__file__).parent) for p in packages}
+        return {
+            "node_id": ray.get_runtime_context().get_node_id(),
+            "pid": os.getpid(),
+            "code": code,
+            "native": libs,
+        }
+
+    group = algo.env_runner_group
+    runners = list(group.foreach_env_runner(probe, local_env_runner=False))
     return {
         "address": address,
         "code_shipped": shipped,
         "nodes": sorted(n["NodeID"] for n in ray.nodes() if n.get("Alive")),
         "driver_node_id": ray.get_runtime_context().get_node_id(),
-        "env_runners": list(runners),
+        "env_runners": runners,
+        "env_runners_unprobed": group.num_remote_env_runners() - len(runners),
     }
 
 

@@ -114,6 +114,11 @@ def test_rllib_trains_resumes_and_exports(tmp_path, local_ray):
     meta = json.loads((run / "metadata.json").read_text())
     assert meta["engine"] == "rllib" and meta["status"] == "done"
     assert meta["steps"] >= 768 and meta["learners"] == ["blue_0", "blue_1", "blue_2"]
+    # a local Ray: nothing shipped, both runners import this checkout (PYTHONPATH)
+    placement = meta["ray"]
+    assert placement["address"] is None and placement["code_shipped"] is False
+    here = str(Path(__file__).resolve().parents[2] / "train")
+    assert [r["code"]["train"] for r in placement["env_runners"]] == [here, here]
     rows = (run / "eval.csv").read_text().splitlines()
     head = rows[0].split(",")
     first = dict(zip(head, rows[1].split(","), strict=True))

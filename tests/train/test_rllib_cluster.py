@@ -153,7 +153,7 @@ def test_rllib_trains_on_a_two_node_cluster(tmp_path, cluster):
     nodes = placement["nodes"]
     assert len(nodes) == 2 and placement["driver_node_id"] in nodes
     runners = placement["env_runners"]
-    assert len(runners) == 2
+    assert len(runners) == 2 and placement["env_runners_unprobed"] == 0
     # one runner per node: each node has 1 CPU, each runner takes one
     assert sorted(r["node_id"] for r in runners) == nodes
     owner = {"firmware": "firmware_model", "frame": "envs", "host": "host"}
