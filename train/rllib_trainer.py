@@ -38,8 +38,13 @@ into it (``Algorithm.restore_from_path``). Ctrl-C saves a checkpoint and returns
 **Ray.** ``address=None`` starts a local Ray instance (``num_cpus`` = max(cores, runners +
 1) logical CPUs: the learner runs in this process, each env runner in its own; dashboard
 off; a small object store; workers at nice 0, not Ray's default 15, unless
-``RAY_worker_niceness`` says otherwise); ``"auto"`` or ``"ray://HOST:PORT"`` joins a
-cluster (its own settings).
+``RAY_worker_niceness`` says otherwise); ``"auto"``, ``"HOST:PORT"`` or
+``"ray://HOST:PORT"`` joins a cluster (its own settings) and ships this checkout's packages
+to its workers (:func:`code_runtime_env`: ``runtime_env`` ``py_modules``, without build
+outputs; each node builds the C hot paths from the shipped sources), unless ``ship_code``
+is false (``--no-ship-code``: the nodes have the package installed). ``metadata.json``'s
+``ray`` says where the env runners ran and which code they imported
+(:func:`ray_placement`).
 """
 
 from __future__ import annotations
@@ -75,10 +80,12 @@ from train.trainer import (
 __all__ = [
     "ALGORITHM",
     "ENGINE",
+    "PACKAGES",
+    "code_runtime_env",
     "is_rllib_policy_dir",
     "ppo_config",
+    "ray_placement",
     "rllib_config",
-    "code_runtime_env",
     "start_ray",
     "train_rllib",
 ]
