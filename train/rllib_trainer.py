@@ -55,6 +55,7 @@ import json
 import math
 import os
 import shutil
+import socket
 import sys
 import time
 from collections.abc import Mapping
@@ -81,6 +82,7 @@ __all__ = [
     "ALGORITHM",
     "ENGINE",
     "PACKAGES",
+    "check_address",
     "code_runtime_env",
     "is_rllib_policy_dir",
     "ppo_config",
@@ -326,6 +328,31 @@ def code_runtime_env() -> dict[str, Any]:
     return {"py_modules": [str(root / p) for p in PACKAGES], "excludes": list(SHIP_EXCLUDES)}
 
 
+def check_address(address: str, timeout: float = 5.0) -> None:
+    """Refuse a ``HOST:PORT`` or ``ray://HOST:PORT`` where nothing accepts a TCP connection
+    (``auto`` is Ray's to find): Ray itself retries such an address for minutes.
+
+    Raises:
+        ConfigError: a malformed address, or one nothing listens at, in one line.
+    """
+    if address == "auto":
+        return
+    rest = address[len("ray://") :] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(
+            f"--address {address!r}: give auto, HOST:PORT or ray://HOST:PORT (the head's GCS "
+            "port, 6379 by default, or its Ray Client port, 10001)"
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError(
+            f"--address {address!r}: no Ray cluster there ({exc.strerror or exc}); start one "
+            "with ray start --head, or leave --address out for a local Ray"
+        ) from exc
+
+
 def start_ray(
     address: str | None, env_runners: int, temp_dir: str | None = None, ship_code: bool = True
 ) -> bool:
@@ -338,6 +365,8 @@ def start_ray(
     ``ship_code`` is false (the cluster's nodes have the package installed)."""
     import ray
 
+    if address is not None:
+        check_address(address)
     if ray.is_initialized():
         return False
     kw: dict[str, Any] = {"log_to_driver": False, "logging_level": "ERROR"}

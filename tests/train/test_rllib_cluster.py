@@ -171,8 +171,17 @@ def test_rllib_trains_on_a_two_node_cluster(tmp_path, cluster):
             assert built == Path(r["code"][owner[name]]).resolve() / "_build", (name, lib)
 
 
-def test_no_ship_code_needs_address(capsys):
+def test_no_ship_code_needs_address_and_a_dead_address_is_refused(capsys):
     from baselines.cli import main
 
     assert main(["train", "--engine", "rllib", "--no-ship-code", "--out", "x"]) == 2
     assert "--no-ship-code: only with --address" in capsys.readouterr().err
+    argv = ["train", "--engine", "rllib", "--env", ENV_ID, "--out", "x", "--address"]
+    dead = f"127.0.0.1:{_free_port()}"  # nothing listens there: refused at once
+    for address, why in ((dead, "no Ray cluster there"), ("localhost", "give auto, HOST:PORT")):
+        t0 = time.monotonic()
+        assert main([*argv, address]) == 2
+        err = capsys.readouterr().err
+        assert why in err and len(err.strip().splitlines()) == 1, err
+        assert time.monotonic() - t0 < 30
+    assert not Path("x").exists()
