@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from host.udp import free_port
+
 LOOPBACK = "127.0.0.1"
 
 
@@ -241,14 +243,6 @@ def env_episodes(n: int, seed: int, policy=None) -> list[tuple[bool, tuple]]:
 # ---------------------------------------------------------------- two processes
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind((LOOPBACK, 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def _dragons(*args: str):
     """``dragons ARGS`` as a subprocess (stdout piped, one line at a time)."""
     import os
@@ -401,7 +395,7 @@ def two_process_episodes(
     cfg = default_config()
     if timing_dir is not None:
         Path(timing_dir).mkdir(parents=True, exist_ok=True)
-    host_vision, referee_port = _free_port(), _free_port()
+    host_vision, referee_port = free_port(), free_port()
     judge = _Judge(host_vision)
     sim = host = sender = ctl = None
     counter = issued = 0

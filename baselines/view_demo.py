@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from host.udp import free_port
+
 __all__ = ["CHROMEDRIVER", "CHROMIUM", "Stack", "browser", "browser_missing", "drawn", "screenshot"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,14 +35,6 @@ CHROMIUM_FLAGS = (
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--disable-dev-shm-usage", "--window-size=1500,1050",
 )  # fmt: skip
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind((LOOPBACK, 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def browser_missing() -> str | None:
@@ -97,7 +91,7 @@ class Stack:
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
         names = ("vision", "truth", "referee", "view", "control", "sim_control")
-        self.ports = {name: _free_port() for name in names}
+        self.ports = {name: free_port() for name in names}
         self.url = ""
 
     def _start(self, name: str, args: list[str]) -> subprocess.Popen:

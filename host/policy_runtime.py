@@ -32,6 +32,7 @@ import numpy as np
 from host.action import ACTION_NAMES
 
 __all__ = [
+    "PolicyMetadata",
     "RUNTIMES",
     "ExportedPolicy",
     "PolicyMismatch",
@@ -52,6 +53,26 @@ def is_export_dir(path: str | Path) -> bool:
     """Whether ``path`` is an export folder (``policy.onnx`` and ``policy.json``)."""
     p = Path(path)
     return p.is_dir() and (p / ONNX).is_file() and (p / JSON).is_file()
+
+
+class PolicyMetadata:
+    """What a policy's ``metadata`` (a dict) says it was trained on: ``env_id``, the
+    residual's ``prior`` (None: from scratch) and its ``residual_scale``; shared by the
+    exported policies here and the SB3 and RLlib policy folders of ``train/``."""
+
+    metadata: dict
+
+    @property
+    def env_id(self) -> str:
+        return self.metadata["env_id"]
+
+    @property
+    def prior(self) -> str | None:
+        return self.metadata.get("prior")
+
+    @property
+    def residual_scale(self) -> list[float]:
+        return list(self.metadata["residual_scale"])
 
 
 class _NumpyMLP:
@@ -93,7 +114,7 @@ class _NumpyMLP:
         return np.minimum(np.maximum(x, self.low), self.high).astype(np.float32, copy=False)
 
 
-class ExportedPolicy:
+class ExportedPolicy(PolicyMetadata):
     """A loaded export folder (module docstring).
 
     Attributes:
@@ -131,18 +152,6 @@ class ExportedPolicy:
                 f"export folder {str(path)!r}: the {runtime} network maps {sizes[0]} -> "
                 f"{sizes[1]}, {JSON} says observations of {want[0]} -> {want[1]} actions"
             )
-
-    @property
-    def env_id(self) -> str:
-        return self.metadata["env_id"]
-
-    @property
-    def prior(self) -> str | None:
-        return self.metadata.get("prior")
-
-    @property
-    def residual_scale(self) -> list[float]:
-        return list(self.metadata["residual_scale"])
 
     @property
     def env_kwargs(self) -> dict[str, Any]:

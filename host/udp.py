@@ -15,6 +15,7 @@ __all__ = [
     "DatagramRejected",
     "DatagramSender",
     "address_arg",
+    "free_port",
     "is_multicast",
     "parse_address",
     "receiver_socket",
@@ -70,6 +71,14 @@ def address_arg(what: str):
 
     parse.__name__ = what  # argparse names the type in its own messages
     return parse
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """A UDP port on ``host`` that no socket holds now (the system's choice; for tests and
+    the loopback harnesses, which bind it soon after)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
 
 
 def receiver_socket(

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from host.policy_runtime import PolicyMetadata
 from train.checkpoint import CheckpointError
 
 __all__ = [
@@ -129,7 +130,7 @@ def _prior_name(env: Any) -> tuple[bool, str | None]:
     return True, f"<{type(p).__name__}>"
 
 
-class PolicyDir:
+class PolicyDir(PolicyMetadata):
     """A loaded policy folder (module docstring).
 
     Attributes:
@@ -143,18 +144,6 @@ class PolicyDir:
     def __init__(self, path: Path, metadata: dict[str, Any], config: dict[str, Any], model, norm):
         self.path, self.metadata, self.config = path, metadata, config
         self.model, self.normalization = model, norm
-
-    @property
-    def env_id(self) -> str:
-        return self.metadata["env_id"]
-
-    @property
-    def prior(self) -> str | None:
-        return self.metadata.get("prior")
-
-    @property
-    def residual_scale(self) -> list[float]:
-        return list(self.metadata["residual_scale"])
 
     @property
     def env_kwargs(self) -> dict[str, Any]:

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from host.policy_runtime import PolicyMetadata
 from train.checkpoint import CheckpointError
 
 __all__ = ["RLlibPolicy", "load_rllib_policy", "network_of_rllib", "resolve_rllib_policy_dir"]
@@ -46,7 +47,7 @@ def resolve_rllib_policy_dir(path: str | Path) -> Path:
     return p
 
 
-class RLlibPolicy:
+class RLlibPolicy(PolicyMetadata):
     """A loaded RLlib policy folder: ``metadata``, ``module`` (the RLModule on the CPU),
     ``filter_state`` (the shared filter's state, or None), ``predict(obs)`` (deterministic
     actions (n, 6)) and, as :class:`train.policy.PolicyDir`, ``env_id``, ``prior`` and
@@ -62,18 +63,6 @@ class RLlibPolicy:
         from train.rllib_trainer import make_act
 
         self.predict = make_act(module, filter_state)
-
-    @property
-    def env_id(self) -> str:
-        return self.metadata["env_id"]
-
-    @property
-    def prior(self) -> str | None:
-        return self.metadata.get("prior")
-
-    @property
-    def residual_scale(self) -> list[float]:
-        return list(self.metadata["residual_scale"])
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.predict(obs)

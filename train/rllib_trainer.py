@@ -50,7 +50,6 @@ is false (``--no-ship-code``: the nodes have the package installed). ``metadata.
 from __future__ import annotations
 
 import copy
-import csv
 import json
 import math
 import os
@@ -68,7 +67,6 @@ from train.config import ConfigError, dump_config, load_config
 from train.policy import CONFIG, METADATA
 from train.trainer import (
     CHECKPOINTS,
-    CSV_FIELDS,
     RunFolderError,
     _git_commit,
     _interruptible,
@@ -516,27 +514,14 @@ class _RLlibRecorder(_Recorder):
         if not self.enabled:
             return {}
         summary, _ = self._episodes(act, self.cfg["prior"])
-        self.last_steps = steps
-        row = {"steps": steps, "wall_s": round(time.monotonic() - self.t0, 3), **summary}
-        for k, v in (self.classical or {}).items():
-            row[f"classical_{k}"] = v
-        path = self.run / "eval.csv"
-        new = not path.exists()
-        with open(path, "a", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")
-            if new:
-                w.writeheader()
-            w.writerow(row)
-        if writer is not None:
-            for k, v in summary.items():
-                writer.add_scalar(f"eval/{k}", v, steps)
-            for k, v in (self.classical or {}).items():
-                writer.add_scalar(f"eval/classical_{k}", v, steps)
-            writer.flush()
-        ret = summary["return"]
-        key = (summary["success_rate"], ret if not math.isnan(ret) else -math.inf)
-        if self.best is None or key > self.best:
-            self.best = key
+
+        def emit(scalars: dict[str, float]) -> None:
+            if writer is not None:
+                for k, v in scalars.items():
+                    writer.add_scalar(k, v, steps)
+                writer.flush()
+
+        if self.record(summary, steps, emit):
             save_best(summary)
         return summary
 

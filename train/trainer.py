@@ -381,6 +381,22 @@ class _Recorder:
             return model.predict(x, deterministic=True)[0]
 
         summary, _ = self._episodes(act, self.cfg["prior"])
+        meta = {**self.metadata, "steps": steps, "evaluation": {**summary, "steps": steps}}
+
+        def emit(scalars: dict[str, float]) -> None:
+            if logger is not None:
+                for k, v in scalars.items():
+                    logger.record(k, v)
+                logger.dump(steps)
+
+        if self.record(summary, steps, emit):
+            save_policy_dir(self.run / "best", model, venv, self.cfg, meta)
+        return summary
+
+    def record(self, summary: dict[str, float], steps: int, emit) -> bool:
+        """One evaluation recorded: its row in eval.csv (beside the classical skill's),
+        ``emit({"eval/<name>": value, ...})`` for TensorBoard; whether it is the best so far
+        (success rate, then return), which the caller then saves as best/."""
         self.last_steps = steps
         row = {"steps": steps, "wall_s": round(time.monotonic() - self.t0, 3), **summary}
         for k, v in (self.classical or {}).items():
@@ -392,19 +408,15 @@ class _Recorder:
             if new:
                 w.writeheader()
             w.writerow(row)
-        if logger is not None:
-            for k, v in summary.items():
-                logger.record(f"eval/{k}", v)
-            for k, v in (self.classical or {}).items():
-                logger.record(f"eval/classical_{k}", v)
-            logger.dump(steps)
+        scalars = {f"eval/{k}": v for k, v in summary.items()}
+        scalars.update({f"eval/classical_{k}": v for k, v in (self.classical or {}).items()})
+        emit(scalars)
         ret = summary["return"]
         key = (summary["success_rate"], ret if not math.isnan(ret) else -math.inf)
         if self.best is None or key > self.best:
             self.best = key
-            meta = {**self.metadata, "steps": steps, "evaluation": {**summary, "steps": steps}}
-            save_policy_dir(self.run / "best", model, venv, self.cfg, meta)
-        return summary
+            return True
+        return False
 
 
 def _callback(recorder: _Recorder, run: Path, cfg: Mapping[str, Any], meta_fn, progress: bool):

@@ -25,24 +25,17 @@ from host.referee import Command, Strategy
 from host.referee_script import RefereeSender, ScriptCommand, TeamDefaults, build_message
 from host.rserver import Rserver
 from host.soccer import Role, Soccer, SoccerConfig
+from host.udp import free_port
 
 LOOPBACK = "127.0.0.1"
 BLUE_INFO = TeamDefaults("Blue", goalkeeper=9)  # no goalkeeper on these fields
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind((LOOPBACK, 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Field:
     """A SimServer and a host (Rserver + Soccer) wired over loopback, plus a referee."""
 
     def __init__(self, n_blue: int = 3, n_yellow: int = 1, seed: int = 0, config=None):
-        port = _free_port()
+        port = free_port()
         self.server = SimServer(
             SimConfig(n_blue=n_blue, n_yellow=n_yellow),
             ServerConfig(vision=(LOOPBACK, port), radio=(LOOPBACK, 0)),
@@ -225,7 +218,7 @@ def test_vision_dropout_keeps_robots_tracked(field):
 
 
 def test_host_against_dragons_sim_subprocess(tmp_path: Path):
-    vport = _free_port()
+    vport = free_port()
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[2]))
     cmd = [sys.executable, "-m", "baselines.cli", "sim", "--serve", "--vision",
            f"{LOOPBACK}:{vport}", "--radio", f"{LOOPBACK}:0", "--blue", "2", "--yellow", "0",

@@ -23,6 +23,7 @@ from host.referee import Strategy
 from host.rserver import Rserver
 from host.soccer import Soccer
 from host.ssl_log import SSLLogWriter
+from host.udp import free_port
 from host.view_link import ViewLink, decode_snapshot, encode_snapshot, parse_control
 from host.view_server import LogReplay, ViewServer, decode_commands
 from host.world_state import Detection
@@ -30,20 +31,12 @@ from host.world_state import Detection
 LOOPBACK = "127.0.0.1"
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind((LOOPBACK, 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 class Rig:
     """An in-process SimServer (truth and sim-control ports), a host with a ViewLink and
     a ViewServer listening to both, over loopback."""
 
     def __init__(self) -> None:
-        vport, view_port, truth_port = _free_port(), _free_port(), _free_port()
+        vport, view_port, truth_port = free_port(), free_port(), free_port()
         self.server = SimServer(
             SimConfig(n_blue=3, n_yellow=1),
             ServerConfig(vision=(LOOPBACK, vport), radio=(LOOPBACK, 0),
@@ -184,7 +177,7 @@ def test_bad_datagrams_to_the_view_are_counted_and_skipped(rig):
 
 
 def test_view_of_ssl_vision_alone_tracks_the_simulator():
-    vport = _free_port()
+    vport = free_port()
     server = SimServer(SimConfig(n_blue=2, n_yellow=2),
                        ServerConfig(vision=(LOOPBACK, vport), radio=(LOOPBACK, 0)),
                        realtime=False, clock=time.time)  # fmt: skip
@@ -295,7 +288,7 @@ def test_a_view_that_is_absent_or_full_never_holds_the_host_up():
     full = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     full.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1024)
     full.bind((LOOPBACK, 0))
-    link = ViewLink((LOOPBACK, _free_port()))
+    link = ViewLink((LOOPBACK, free_port()))
     link2 = ViewLink(full.getsockname())
     try:
         for _ in range(200):
