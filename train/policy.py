@@ -28,6 +28,7 @@ from __future__ import annotations
 import json
 import pickle
 import types
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +44,7 @@ __all__ = [
     "PolicyDir",
     "env_id_of",
     "load_policy_dir",
+    "read_metadata",
     "resolve_policy_dir",
 ]
 
@@ -128,6 +130,22 @@ def _prior_name(env: Any) -> tuple[bool, str | None]:
         if q is p or (not isinstance(p, types.FunctionType) and type(q) is type(p)):
             return True, name
     return True, f"<{type(p).__name__}>"
+
+
+def read_metadata(folder: Path, keys: Sequence[str]) -> dict[str, Any]:
+    """A policy folder's :data:`METADATA`, holding at least ``keys``.
+
+    Raises:
+        CheckpointError: the file is missing or not JSON, or a key is absent (named).
+    """
+    try:
+        metadata = json.loads((folder / METADATA).read_text())
+    except (OSError, ValueError) as exc:
+        raise CheckpointError(f"policy folder {str(folder)!r}: bad {METADATA}: {exc}") from exc
+    for key in keys:
+        if key not in metadata:
+            raise CheckpointError(f"policy folder {str(folder)!r}: {METADATA} has no {key!r}")
+    return metadata
 
 
 class PolicyDir(PolicyMetadata):
@@ -243,13 +261,9 @@ def load_policy_dir(path: str | Path) -> PolicyDir:
     import stable_baselines3 as sb3
 
     folder = resolve_policy_dir(path)
-    try:
-        metadata = json.loads((folder / METADATA).read_text())
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"policy folder {str(folder)!r}: bad {METADATA}: {exc}") from exc
-    for key in ("env_id", "algo", "observation_size", "action_names", "residual_scale"):
-        if key not in metadata:
-            raise CheckpointError(f"policy folder {str(folder)!r}: {METADATA} has no {key!r}")
+    metadata = read_metadata(
+        folder, ("env_id", "algo", "observation_size", "action_names", "residual_scale")
+    )
     algo = str(metadata["algo"]).upper()
     if not hasattr(sb3, algo):
         raise CheckpointError(f"policy folder {str(folder)!r}: unknown algorithm {algo!r}")

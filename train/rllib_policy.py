@@ -17,7 +17,6 @@ connector does before the env.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from host.policy_runtime import PolicyMetadata
 from train.checkpoint import CheckpointError
+from train.policy import read_metadata
 
 __all__ = ["RLlibPolicy", "load_rllib_policy", "network_of_rllib", "resolve_rllib_policy_dir"]
 
@@ -83,13 +83,9 @@ def load_rllib_policy(path: str | Path) -> RLlibPolicy:
             f"{str(path)!r} is an RLlib checkpoint: install the scale extra (ray): {exc}"
         ) from exc
     folder = resolve_rllib_policy_dir(path)
-    try:
-        metadata = json.loads((folder / METADATA).read_text())
-    except (OSError, ValueError) as exc:
-        raise CheckpointError(f"policy folder {str(folder)!r}: bad {METADATA}: {exc}") from exc
-    for key in ("env_id", "observation_size", "action_names", "residual_scale", "module_id"):
-        if key not in metadata:
-            raise CheckpointError(f"policy folder {str(folder)!r}: {METADATA} has no {key!r}")
+    metadata = read_metadata(
+        folder, ("env_id", "observation_size", "action_names", "residual_scale", "module_id")
+    )
     ckpt = folder / ALGORITHM
     where = ckpt / "learner_group" / "learner" / "rl_module" / metadata["module_id"]
     try:

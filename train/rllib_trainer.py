@@ -72,6 +72,7 @@ from train.trainer import (
     _interruptible,
     _plot,
     _Recorder,
+    _versions,
     check_run_folder,
     randomization_of,
 )
@@ -526,24 +527,6 @@ class _RLlibRecorder(_Recorder):
         return summary
 
 
-def _versions() -> dict[str, str]:
-    import platform
-
-    import gymnasium
-    import mujoco
-    import ray
-    import torch
-
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "ray": ray.__version__,
-        "gymnasium": gymnasium.__version__,
-        "mujoco": mujoco.__version__,
-    }
-
-
 def _metadata(cfg: Mapping[str, Any], env_runners: int) -> dict[str, Any]:
     from envs.priors import residual_scales
     from host.action import ACTION_NAMES
@@ -565,7 +548,7 @@ def _metadata(cfg: Mapping[str, Any], env_runners: int) -> dict[str, Any]:
         "normalize": rllib_config(cfg)["normalize"] is not False,
         "domain_randomization": cfg["domain_randomization"],
         "seed": cfg["seed"],
-        "versions": _versions(),
+        "versions": _versions("ray"),
         "git_commit": _git_commit(),
     }
 

@@ -205,17 +205,20 @@ def _git_commit() -> str | None:
     return out.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-def _versions() -> dict[str, str]:
+def _versions(engine: str = "stable_baselines3") -> dict[str, str]:
+    """The versions a run's metadata records: Python, numpy, torch, the training engine's
+    package (``stable_baselines3`` or ``ray``), gymnasium, MuJoCo."""
+    import importlib
+
     import gymnasium
     import mujoco
-    import stable_baselines3
     import torch
 
     return {
         "python": platform.python_version(),
         "numpy": np.__version__,
         "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
+        engine: importlib.import_module(engine).__version__,
         "gymnasium": gymnasium.__version__,
         "mujoco": mujoco.__version__,
     }
